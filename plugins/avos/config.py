@@ -1,0 +1,95 @@
+"""Typed configuration: pydantic models loaded from YAML, with ``--set key=value`` overrides.
+
+Unknown keys and bad values are refused with one sentence that names the file and the key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from avos import AvosError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class Strict(BaseModel):
+    """Base of every config model: unknown keys are errors, values are validated on assignment."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+
+def _set_dotted(tree: dict, dotted: str, value: Any) -> None:
+    keys = dotted.split(".")
+    node = tree
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise AvosError(f"--set {dotted}: '{key}' is not a section; use a key inside a section.")
+    node[keys[-1]] = value
+
+
+def parse_overrides(overrides: list[str] | None) -> dict:
+    """Turn ``["a.b=1", "c=x"]`` into a nested dict, each value parsed as YAML."""
+    tree: dict = {}
+    for item in overrides or []:
+        if "=" not in item:
+            raise AvosError(f"--set {item!r}: expected key=value, e.g. --set train.total_steps=1000.")
+        key, raw = item.split("=", 1)
+        _set_dotted(tree, key.strip(), yaml.safe_load(raw))
+    return tree
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for key, value in extra.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def load_config(model: type[M], path: str | Path | None = None, overrides: list[str] | None = None) -> M:
+    """Load ``model`` from a YAML file (or its defaults) and apply ``key=value`` overrides.
+
+    Parameters
+    ----------
+    model
+        The pydantic model class (a :class:`Strict` subclass).
+    path
+        YAML file; ``None`` uses the model's defaults.
+    overrides
+        ``dotted.key=value`` strings; values are parsed as YAML scalars or lists.
+
+    Raises
+    ------
+    AvosError
+        Naming the file and the first offending key.
+    """
+    source = str(path) if path else "defaults"
+    data: dict = {}
+    if path:
+        path = Path(path)
+        if not path.is_file():
+            raise AvosError(f"{path}: config file not found; pass an existing YAML file (see configs/).")
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise AvosError(f"{path}: not valid YAML ({exc.__class__.__name__}); fix the file.") from exc
+        if not isinstance(data, dict):
+            raise AvosError(f"{path}: the top level must be a mapping of keys to values.")
+    data = _merge(data, parse_overrides(overrides))
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        if err["type"] == "extra_forbidden":
+            raise AvosError(f"{source}: unknown config key '{key}'; remove it or check its spelling.") from exc
+        raise AvosError(f"{source}: bad value for '{key}': {err['msg']}.") from exc
+
+
+def dump_config(config: BaseModel) -> str:
+    """The resolved config as YAML, to be written next to a run's outputs."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
