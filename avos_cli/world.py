@@ -2,8 +2,117 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
 import typer
+from avos.dataset import open_world
+from avos.dataset.stats import by_difficulty, scan_stats
+from avos.fileio import write_bytes_atomic, write_json_atomic
+from avos.report.sheets import contact_sheet
+from avos.report.topdown import draw_topdown
+from avos.synthetic.world import PRESETS, make_world, world_specs
+from rich.table import Table
+
+from avos_cli.console import console, progress
+
+
+def make_world_command(
+    out: Path = typer.Option(..., "--out", help="World folder to write (scans already there are kept)."),
+    preset: str = typer.Option("small", help=f"World size: {' | '.join(PRESETS)}."),
+    seed: int = typer.Option(0, help="Fixes the whole world; the same seed gives byte-identical files."),
+    workers: int = typer.Option(2, help="Worker processes (one scan each)."),
+    width: int = typer.Option(None, help="Image width (default: the preset's; keep 16:9 with --height)."),
+    height: int = typer.Option(None, help="Image height (default: the preset's)."),
+) -> None:
+    """Write a synthetic AVD-format world: scans, product images, splits."""
+    console.print(f"Writing a [bold]{preset}[/] world to [bold]{out}[/]")
+    n_scans = sum(len(g) for g in world_specs(PRESETS[preset], seed).values()) if preset in PRESETS else 0
+    with progress() as bar:
+        task = bar.add_task("scans", total=n_scans, status="")
+
+        def done(summary: dict) -> None:
+            note = "kept" if summary.get("skipped") else f"{summary['images']} images"
+            bar.update(task, advance=1, status=f"{summary['scan']}: {note}")
+
+        splits = make_world(out, preset, seed, workers, width, height, on_scan=done)
+    for split, scans in splits.items():
+        console.print(f"  {split}: {', '.join(f'{s} ({d})' for s, d in scans.items())}")
+
+
+def world_stats_command(
+    world: Path = typer.Argument(..., help="An AVD-format world (real AVD or `avos make-world` output)."),
+    out: Path = typer.Option(
+        None, help="Folder for stats.json, contact_sheet.png and maps (default: WORLD/stats)."
+    ),
+    tasks: int = typer.Option(300, help="Random starts per scan for the calibration figures."),
+    seed: int = typer.Option(0, help="Fixes the random starts."),
+) -> None:
+    """Per-scan sizes, box counts and calibration figures; a contact sheet and a top-down map of each scan."""
+    w = open_world(world)
+    out = out or world / "stats"
+    console.print(f"World statistics of [bold]{world}[/] into [bold]{out}[/]")
+    rows = []
+    difficulty = {s: w.difficulty(s) for s in w.scan_names}
+    with progress() as bar:
+        task = bar.add_task("scans", total=len(w.scan_names), status="")
+        for name in w.scan_names:
+            scan = w.scan(name)
+            rows.append(scan_stats(scan, tasks, seed))
+            ok, png = cv2.imencode(".png", draw_topdown(scan)[..., ::-1])
+            write_bytes_atomic(out / f"map_{name}.png", png.tobytes())
+            bar.update(task, advance=1, status=name)
+    summary = by_difficulty(rows, difficulty)
+    write_json_atomic(out / "stats.json", {"scans": rows, "by_difficulty": summary})
+    ok, png = cv2.imencode(".png", contact_sheet(w, seed=seed)[..., ::-1])
+    write_bytes_atomic(out / "contact_sheet.png", png.tobytes())
+    table = Table(title="scans")
+    for col in ("scan", "difficulty", "images", "positions", "boxes/img", "no box", "360° turn", "walk 125"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(r["scan"], difficulty[r["scan"]], str(r["images"]), str(r["positions"]),
+                      f"{r['boxes_per_image']:.2f}", f"{r['share_without_box']:.2f}", f"{r['turn_360']:.2f}",
+                      f"{r['random_walk_125']:.2f}")  # fmt: skip
+    console.print(table)
+    table = Table(title="calibration by difficulty (SPEC §6 targets: turn .90/.89/.56, walk .99/.99/.80)")
+    for col in ("difficulty", "scans", "360° turn", "walk 125"):
+        table.add_column(col, justify="right")
+    for level, r in summary.items():
+        table.add_row(level, str(r["scans"]), f"{r['turn_360']:.3f}", f"{r['random_walk_125']:.3f}")
+    console.print(table)
+
+
+def bench_world_command(
+    preset: str = typer.Option("tiny", help=f"Preset to generate: {' | '.join(PRESETS)}."),
+    repeats: int = typer.Option(3, help="Runs; the median is reported."),
+    workers: int = typer.Option(2, help="Worker processes."),
+) -> None:
+    """Time `make-world` for a preset (fresh folder each run); prints the median wall time."""
+    times = []
+    for r in range(repeats):
+        folder = Path(tempfile.mkdtemp(prefix="avos-bench-world-"))
+        try:
+            start = time.perf_counter()
+            make_world(folder / "world", preset, seed=r, workers=workers)
+            times.append(time.perf_counter() - start)
+            images = sum(len(list((p / "jpg_rgb").iterdir())) for p in (folder / "world").glob("Home_*"))
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        console.print(f"run {r + 1}: {times[-1]:.1f} s, {images} images")
+    median = statistics.median(times)
+    console.print(
+        f"make-world --preset {preset} --workers {workers}: median {median:.1f} s over {repeats} runs"
+    )
+    print(json.dumps({"preset": preset, "workers": workers, "median_s": round(median, 2), "runs_s": times}))
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add this group's commands to the app."""
+    app.command("make-world")(make_world_command)
+    app.command("world-stats")(world_stats_command)
+    bench.command("world")(bench_world_command)

@@ -1,4 +1,4 @@
-"""The 33 AVD instances, their look-alike groups, box difficulty, image names and the paper's splits (SPEC §1)."""
+"""The 33 AVD instances, look-alike groups, box difficulty, image names and the paper's splits (SPEC §1)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,53 @@
+"""`avos bench env`: steps per second of SearchEnv and SearchVecEnv on a synthetic in-memory store."""
+
+from __future__ import annotations
+
+import typer
+from rich.table import Table
+
+from avos_cli.console import console
+
+
+def bench_env(
+    episodes: str = typer.Option("1,64,1024", help="Comma-separated episode counts for the batched env."),
+    dtypes: str = typer.Option("float32,float16", help="Comma-separated embedding observation dtypes."),
+    repeats: int = typer.Option(5, min=1, help="Timed repeats per case; the median is reported."),
+    steps: int = typer.Option(20000, min=1, help="Episode-steps per repeat (at least 100 batched steps)."),
+    scans: int = typer.Option(17, min=1, help="Scans in the synthetic store."),
+    side: int = typer.Option(11, min=2, help="Grid side: side × side positions × 12 headings per scan."),
+    dim: int = typer.Option(1280, min=1, help="Embedding width D (float16 in the store)."),
+) -> None:
+    """Median steps/s of SearchEnv and of the batched SearchVecEnv, uniform random actions, one thread."""
+    import torch
+    from avos.env.bench import bench_search_env, bench_vec_env, machine
+    from avos.env.rules import EnvConfig
+    from avos.env.synthetic import synthetic_tables
+
+    torch.set_num_threads(1)
+    sizes = [int(n) for n in episodes.split(",") if n.strip()]
+    console.print(f"machine: {machine()}")
+    with console.status("building the synthetic store"):
+        tables = synthetic_tables(scans, side, dim)
+    console.print(
+        f"store: {len(tables.scans)} scans, {tables.num_images} images, D = {tables.embedding_dim} float16, "
+        f"{len(tables.crops) - 1} crops; {repeats} repeats, uniform random actions over 7"
+    )
+    table = Table("environment", "embeddings", "episodes", "median steps/s", "per CPU-second", "all repeats")
+    for dtype in [d.strip() for d in dtypes.split(",") if d.strip()]:
+        config = EnvConfig(embedding_dtype=dtype)
+        cases = [("SearchEnv", 1, bench_search_env(tables, steps, repeats, config))]
+        for n in sizes:
+            cases.append(("SearchVecEnv", n, bench_vec_env(tables, n, max(steps // n, 100), repeats, config)))
+        for name, n, rate in cases:
+            row = [
+                f"{rate.median:,.0f}",
+                f"{rate.cpu_median:,.0f}",
+                " ".join(f"{r:,.0f}" for r in rate.repeats),
+            ]
+            table.add_row(name, dtype, str(n), *row)
+    console.print(table)
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    """Add this group's commands to the app."""
+    bench.command("env")(bench_env)

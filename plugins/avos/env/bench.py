@@ -1,0 +1,91 @@
+"""Speed of the environments on a synthetic in-memory feature store (``avos bench env``).
+
+Actions are uniform over all 7, so an episode lasts 7 steps on average and resets are frequent; that is the
+slow case for the batched env.
+"""
+
+from __future__ import annotations
+
+import platform
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from avos.env.rules import NUM_ACTIONS, EnvConfig
+from avos.env.search_env import SearchEnv
+from avos.env.tables import SearchTables
+from avos.env.vec_env import SearchVecEnv
+
+
+@dataclass
+class Rate:
+    """Steps per second over repeats: by the wall clock (median and all) and per CPU-second of this process.
+
+    On a shared machine the wall-clock rate also measures the other processes; the CPU rate does not.
+    """
+
+    median: float
+    repeats: list[float]
+    cpu_median: float
+
+
+def _measure(run, steps_per_call: int, repeats: int) -> Rate:
+    walls, cpus = [], []
+    for _ in range(repeats):
+        wall, cpu = time.perf_counter(), time.process_time()
+        calls = run()
+        walls.append(calls * steps_per_call / (time.perf_counter() - wall))
+        cpus.append(calls * steps_per_call / max(time.process_time() - cpu, 1e-9))
+    return Rate(statistics.median(walls), walls, statistics.median(cpus))
+
+
+def bench_search_env(
+    tables: SearchTables, steps: int, repeats: int, config: EnvConfig, seed: int = 0
+) -> Rate:
+    """Steps/s of one :class:`SearchEnv` under uniform random actions (resets included)."""
+    env = SearchEnv(tables, config=config)
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).integers(0, NUM_ACTIONS, steps).tolist()
+
+    def run() -> int:
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+        return steps
+
+    return _measure(run, 1, repeats)
+
+
+def bench_vec_env(
+    tables: SearchTables, n_envs: int, steps: int, repeats: int, config: EnvConfig, seed: int = 0
+) -> Rate:
+    """Episode-steps/s of a :class:`SearchVecEnv` of ``n_envs`` slots under uniform random actions."""
+    venv = SearchVecEnv(tables, n_envs, config=config, seed=seed)
+    venv.reset()
+    actions = np.random.default_rng(seed).integers(0, NUM_ACTIONS, (steps, n_envs))
+
+    def run() -> int:
+        for a in actions:
+            venv.step(a)
+        return steps
+
+    run()  # warm up: page in the tables and the buffers
+    return _measure(run, n_envs, repeats)
+
+
+def machine() -> str:
+    """A one-line description of this machine, for the benchmark's report."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    system = f"{platform.system()} {platform.release()}"
+    return f"{cpu}, {system}, Python {platform.python_version()}, NumPy {np.__version__}"

@@ -1,0 +1,236 @@
+"""``SearchEnv``: one active object search episode at a time over a feature store (SPEC §3)."""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from avos import AvosError
+from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
+from avos.env.rules import ACTION_NAMES, DECLARE, NUM_ACTIONS, EnvConfig, reward_code, reward_table
+from avos.env.tables import SearchTables, load_tables, open_for_env
+from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks, task_scans
+
+
+def observation_space(embedding_dim: int, embedding_dtype: str = "float32") -> spaces.Dict:
+    """The observation space for embeddings of width ``embedding_dim`` (see :class:`SearchEnv`)."""
+    limit = float(np.finfo(np.float16).max)  # embeddings are stored as float16
+    return spaces.Dict(
+        {
+            "objects": spaces.Box(-1.0, 1.0, (NUM_INSTANCES, 5), np.float32),
+            "view": spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype),
+            "crop": spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype),
+            "allowed": spaces.Box(0.0, 1.0, (NUM_ACTIONS,), np.float32),
+        }
+    )
+
+
+def check_action(action) -> int:
+    """The action as an int, or a ValueError naming it when it is not an integer in 0..6."""
+    try:
+        a = operator.index(action)
+    except TypeError:
+        flat = np.asarray(action).reshape(-1)
+        if flat.size != 1 or not np.issubdtype(flat.dtype, np.integer):
+            raise ValueError(f"action {action!r} is not one integer in 0..{NUM_ACTIONS - 1}.") from None
+        a = int(flat[0])
+    if not 0 <= a < NUM_ACTIONS:
+        names = ", ".join(f"{i} {name}" for i, name in enumerate(ACTION_NAMES))
+        raise ValueError(f"action {a} is outside 0..{NUM_ACTIONS - 1} ({names}).")
+    return a
+
+
+def split_scans(store_info: dict, split: str, where) -> list[str]:
+    """The scans of ``split`` named in the store's ``splits``, or an error listing the splits."""
+    splits = store_info.get("splits", {})
+    if split not in splits:
+        raise AvosError(
+            f"{where}: no split {split!r} in store.json; use one of {', '.join(splits) or 'none'}."
+        )
+    return list(splits[split])
+
+
+def open_tables(store, config: EnvConfig, split: str, tasks: Sequence[Task] | None) -> SearchTables:
+    """Load the scans an env needs: the split's for training draws, else the task list's."""
+    if not isinstance(store, SearchTables):
+        store = open_for_env(store, config)
+    info = store.store_info if isinstance(store, SearchTables) else store.info
+    path = store.store_path if isinstance(store, SearchTables) else store.path
+    scans = task_scans(tasks) if tasks is not None else split_scans(info, split, path)
+    return load_tables(store, scans, config)
+
+
+class SearchEnv(gym.Env):
+    """Search for a target object in one AVD scan by moving on its pose graph, then declare it.
+
+    Observation (Dict)
+        ``objects`` float32 [33, 5]: per class (row = instance id - 1) is-target, centre x, centre y, size and
+        confidence of the class's top box (-1, -1, -1, 0 without a box); is-target is 1 in the target's row.
+        ``view`` float32 [D]: the whole image's embedding. ``crop`` float32 [D]: the embedding of the target
+        class's top-box crop, zeros without a box (both float16 with ``config.embedding_dtype="float16"``).
+        ``allowed`` float32 [7]: 1 where the action's move exists.
+    Actions (Discrete 7)
+        0 declare, 1 forward, 2 backward, 3 left, 4 right, 5 rotate_ccw, 6 rotate_cw.
+    Rewards (each later rule overrides the earlier; constants in :class:`~avos.env.rules.Rewards`)
+        -2 per action; a move entering a declarable pose +10, leaving one -10, between two 0; a move that does
+        not exist -5 (the robot stays); declare +50 in a declarable pose, else -50.
+    Episode end
+        ``terminated`` on any declaration, ``truncated`` after ``config.budget`` (125) actions.
+    Info
+        ``scan``, ``target``, ``image``, ``step``, ``declarable``, ``target_in_view`` (a ground-truth box of
+        the target's group is in the image), ``shortest_path`` (fewest actions to a correct declaration from
+        the start, moves + 1; -1 when no declarable pose is reachable); on the last step ``is_success``; on a
+        declaration ``declared_box`` (the target class's top box, xmin, ymin, xmax, ymax; -1 without one).
+
+    Parameters
+    ----------
+    store
+        The feature store: a folder, an opened :class:`~avos.store.FeatureStore`, or loaded
+        :class:`~avos.env.tables.SearchTables` (to share them between environments).
+    split
+        Without ``tasks``: the split whose scans training draws use (see :mod:`avos.env.tasks`).
+    tasks
+        Evaluation: the tasks to run, one per reset, in order (cycling); ``reset(seed=...)`` restarts at the
+        first. ``reset(options={"task": Task(...)})`` runs one given task in either mode.
+    objects
+        The objects training draws choose targets from (default: the training objects).
+    config
+        Budget, reward constants and the store settings expected.
+    render_mode
+        ``None`` or ``"rgb_array"`` (see :mod:`avos.env.render`).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        store,
+        split: str = "train",
+        tasks: Sequence[Task] | None = None,
+        objects: Sequence[str] = TRAINING_OBJECTS,
+        config: EnvConfig | None = None,
+        render_mode: str | None = None,
+    ):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r} is not supported; use None or 'rgb_array'.")
+        self.config = config or EnvConfig()
+        self.render_mode = render_mode
+        self.tasks = list(tasks) if tasks is not None else None
+        self.tables = open_tables(store, self.config, split, self.tasks)
+        if self.tasks is not None:
+            self._task_starts, self._task_rows = resolve_tasks(self.tables, self.tasks)
+            self._pool = None
+        else:
+            scans = split_scans(self.tables.store_info, split, self.tables.store_path)
+            self._pool = TrainingPool.build(self.tables, scans, objects)
+        self.observation_space = observation_space(self.tables.embedding_dim, self.config.embedding_dtype)
+        self._embedding_dtype = np.dtype(self.config.embedding_dtype)
+        self.action_space = spaces.Discrete(NUM_ACTIONS)
+        self._rewards = reward_table(self.config.rewards).tolist()
+        self._next_task = 0
+        self._image = -1  # no episode until reset()
+        self._done = True
+        self._renderer = None
+
+    # -- episode -----------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        task = (options or {}).get("task")
+        if task is not None:
+            starts, rows = resolve_tasks(self.tables, [task])
+            start, row = int(starts[0]), int(rows[0])
+        elif self.tasks is not None:
+            if seed is not None:
+                self._next_task = 0
+            k = self._next_task % len(self.tasks)
+            start, row = int(self._task_starts[k]), int(self._task_rows[k])
+            self._next_task += 1
+        else:
+            starts, rows = self._pool.sample(self.tables, self.np_random.random((1, UNIFORMS_PER_TASK)))
+            start, row = int(starts[0]), int(rows[0])
+        self._image, self._row, self._steps, self._done, self._declared = start, row, 0, False, False
+        # the visibility flag belongs to the pose, so a new episode starts from its own start pose
+        self._declarable = bool(self.tables.declarable[start * NUM_INSTANCES + row])
+        self._shortest = self.tables.shortest_path(start, row)
+        self._visited = [start]
+        return self._observation(), self._info()
+
+    def step(self, action):
+        a = check_action(action)
+        if self._done:
+            raise RuntimeError(
+                "SearchEnv.step() called after the episode ended (or before reset()); call reset()."
+            )
+        t = self.tables
+        k = self._image * NUM_ACTIONS + a
+        legal = bool(t.legal[k])
+        image = int(t.next_pose[k])
+        was = self._declarable
+        now = bool(t.declarable[image * NUM_INSTANCES + self._row])
+        reward = self._rewards[reward_code(a == DECLARE, legal, was, now)]
+        self._image, self._declarable = image, now
+        self._steps += 1
+        terminated = a == DECLARE
+        truncated = not terminated and self._steps >= self.config.budget
+        self._done, self._declared = terminated or truncated, terminated
+        if self.render_mode is not None:
+            self._visited.append(image)
+        info = self._info()
+        if terminated:
+            info["declared_box"] = t.top_boxes[image, self._row].copy()
+        if self._done:
+            info["is_success"] = terminated and was
+        return self._observation(), reward, terminated, truncated, info
+
+    def action_masks(self) -> np.ndarray:
+        """Bool [7]: the actions whose move exists at the current pose (declare always)."""
+        return self.tables.legal[self._image * NUM_ACTIONS : (self._image + 1) * NUM_ACTIONS].copy()
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        t, i, row = self.tables, self._image, self._row
+        objects = t.objects[i].copy()
+        objects[row, 0] = 1.0
+        return {
+            "objects": objects,
+            "view": t.view[i].astype(self._embedding_dtype),
+            "crop": t.crops[t.crop_row[i * NUM_INSTANCES + row]].astype(self._embedding_dtype),
+            "allowed": t.allowed[i].copy(),
+        }
+
+    def _info(self) -> dict:
+        t, i = self.tables, self._image
+        return {
+            "scan": t.scans[t.scan_of[i]],
+            "target": INSTANCE_NAMES[self._row],
+            "image": t.image_name(i),
+            "step": self._steps,
+            "declarable": self._declarable,
+            "target_in_view": bool(t.in_view[i * NUM_INSTANCES + self._row]),
+            "shortest_path": self._shortest,
+        }
+
+    # -- rendering ---------------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "SearchEnv.render() without render_mode: create the env with render_mode='rgb_array'."
+            )
+            return None
+        if self._image < 0:
+            raise RuntimeError("SearchEnv.render() before reset(); call reset() first.")
+        if self._renderer is None:
+            from avos.env.render import Renderer  # cv2 and the world reader load only when rendering
+
+            self._renderer = Renderer(self.tables)
+        info = self._info()
+        lines = [
+            f"target: {info['target']}",
+            f"{info['scan']}  {info['image']}",
+            f"step {self._steps} of {self.config.budget}",
+            f"declarable: {info['declarable']}   target in view: {info['target_in_view']}",
+        ]
+        return self._renderer.frame(self._image, self._row, self._visited, self._declared, lines)

@@ -1,0 +1,327 @@
+"""``SearchVecEnv``: many search episodes stepped at once by array indexing, as a stable-baselines3 VecEnv.
+
+Every episode follows the rules of :class:`~avos.env.SearchEnv` exactly; a step is a handful of gathers from
+the :class:`~avos.env.tables.SearchTables` and a reward lookup in :func:`~avos.env.rules.reward_table`.
+
+Seeding rule: ``SearchVecEnv(store, n, seed=s)`` (or ``venv.seed(s)`` before ``reset()``) gives episode slot
+``i`` the generator ``gymnasium.utils.seeding.np_random(s + i)``, and every later episode of that slot draws
+its task from the same generator. That is what ``SearchEnv(store).reset(seed=s + i)`` followed by plain
+``reset()`` calls does, so the trajectories equal those of ``DummyVecEnv([SearchEnv] * n)`` seeded with ``s``.
+With a task list, slot ``i`` runs tasks ``i, i + n, i + 2n, ...`` and then again from ``i``, like
+``SearchEnv(store, tasks=tasks[i::n])``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env import VecEnv
+
+from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
+from avos.env.rules import DECLARE, NUM_ACTIONS, EnvConfig, reward_table
+from avos.env.search_env import observation_space, open_tables, split_scans
+from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks
+
+UNIFORM_BLOCK = 64  # tasks' worth of uniforms drawn per generator call (the same stream as one call per task)
+OBS_KEYS = ("objects", "view", "crop", "allowed")
+
+
+class SearchVecEnv(VecEnv):
+    """``n_envs`` search episodes at once, auto-resetting (stable-baselines3 ``VecEnv`` interface).
+
+    Observations, actions, rewards and episode ends are those of :class:`~avos.env.SearchEnv`. A finished
+    episode's slot restarts at once: the step returns the new episode's first observation and puts the last
+    one in ``infos[i]["terminal_observation"]``, with the final ``SearchEnv`` info (``is_success``,
+    ``shortest_path``, ...) and ``"TimeLimit.truncated"``. Other slots' infos are empty unless
+    ``step_info=True``, which fills every info as ``SearchEnv`` does (slower).
+
+    Observation arrays are preallocated buffers, alternating between two sets: the arrays a step returns stay
+    valid through the next step and are overwritten by the one after. Copy what you keep longer, or pass
+    ``copy_obs=True``.
+
+    Parameters
+    ----------
+    store, split, tasks, objects, config
+        As for :class:`~avos.env.SearchEnv` (``store`` may be shared :class:`~avos.env.tables.SearchTables`).
+    n_envs
+        Number of episodes stepped together.
+    seed
+        Seeds slot ``i`` with ``seed + i`` at the first ``reset()`` (see the module docstring).
+    step_info
+        Fill every slot's info on every step, not only at episode ends.
+    copy_obs
+        Return fresh observation arrays on every step instead of the alternating buffers.
+    """
+
+    def __init__(
+        self,
+        store,
+        n_envs: int,
+        split: str = "train",
+        tasks: Sequence[Task] | None = None,
+        objects: Sequence[str] = TRAINING_OBJECTS,
+        config: EnvConfig | None = None,
+        seed: int | None = None,
+        step_info: bool = False,
+        copy_obs: bool = False,
+    ):
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be at least 1, not {n_envs}.")
+        self.config = config or EnvConfig()
+        self.render_mode = None
+        self.tasks = list(tasks) if tasks is not None else None
+        self.tables = t = open_tables(store, self.config, split, self.tasks)
+        if self.tasks is not None:
+            if n_envs > len(self.tasks):
+                raise ValueError(f"{len(self.tasks)} tasks cannot fill {n_envs} episode slots; use fewer slots.")
+            self._task_starts, self._task_rows = resolve_tasks(t, self.tasks)
+            self._task_round = np.zeros(n_envs, dtype=np.int64)
+            self._tasks_per_slot = np.array([len(self.tasks[i::n_envs]) for i in range(n_envs)])
+        else:
+            self._pool = TrainingPool.build(t, split_scans(t.store_info, split, t.store_path), objects)
+            self._generators: list[np.random.Generator | None] = [None] * n_envs
+            self._uniforms = np.zeros((n_envs, UNIFORM_BLOCK, UNIFORMS_PER_TASK))
+            self._cursor = np.full(n_envs, UNIFORM_BLOCK, dtype=np.int64)  # UNIFORM_BLOCK: block used up
+        dtype = self.config.embedding_dtype
+        super().__init__(n_envs, observation_space(t.embedding_dim, dtype), spaces.Discrete(NUM_ACTIONS))
+        self._cast = dtype != "float16"  # else the gathered float16 rows are the observation
+        self.step_info, self.copy_obs = step_info, copy_obs
+        self._rewards = reward_table(self.config.rewards)
+        self._all = np.arange(n_envs)
+        # episode state, updated in place (the torch views below alias ``_image``)
+        self._image = np.zeros(n_envs, dtype=np.int64)
+        self._start = np.zeros(n_envs, dtype=np.int64)
+        self._row = np.zeros(n_envs, dtype=np.int64)
+        self._steps = np.zeros(n_envs, dtype=np.int64)
+        self._declarable = np.zeros(n_envs, dtype=bool)
+        self._crop_rows = np.zeros(n_envs, dtype=np.int64)
+        self._actions = np.zeros(n_envs, dtype=np.int64)
+        # torch casts float16 to float32 several times faster than NumPy; all views share NumPy memory
+        self._view16 = torch.from_numpy(t.view)
+        self._crops16 = torch.from_numpy(t.crops)
+        self._image_t = torch.from_numpy(self._image)
+        self._crop_rows_t = torch.from_numpy(self._crop_rows)
+        dim = t.embedding_dim
+        self._stage16 = torch.empty((n_envs, dim), dtype=torch.float16)
+        self._buffers = [self._new_obs(n_envs) for _ in range(2)]
+        self._which = 0
+        if seed is not None:
+            self.seed(seed)
+
+    def _new_obs(self, n: int) -> dict[str, np.ndarray]:
+        dim = self.tables.embedding_dim
+        return {
+            "objects": np.zeros((n, NUM_INSTANCES, 5), np.float32),
+            "view": np.zeros((n, dim), self.config.embedding_dtype),
+            "crop": np.zeros((n, dim), self.config.embedding_dtype),
+            "allowed": np.zeros((n, NUM_ACTIONS), np.float32),
+        }
+
+    # -- VecEnv interface -------------------------------------------------------------------------------
+    def reset(self):
+        seeds = self._seeds
+        if self.tasks is not None:
+            if any(s is not None for s in seeds):
+                self._task_round[:] = 0
+        else:
+            for i, s in enumerate(seeds):
+                if s is not None or self._generators[i] is None:
+                    self._generators[i] = seeding.np_random(s)[0]
+                    self._cursor[i] = UNIFORM_BLOCK
+        self._reset_seeds()
+        self._reset_options()
+        self._start_episodes(self._all)
+        self.reset_infos = self._infos(self._all)
+        return self._observe()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions).reshape(-1)
+        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
+            raise ValueError(
+                f"actions must be {self.num_envs} integers in 0..{NUM_ACTIONS - 1}, got {actions.dtype} "
+                f"{actions.shape}."
+            )
+        if actions.min() < 0 or actions.max() >= NUM_ACTIONS:
+            bad = int(np.flatnonzero((actions < 0) | (actions >= NUM_ACTIONS))[0])
+            raise ValueError(f"action {actions[bad]} of episode slot {bad} is outside 0..{NUM_ACTIONS - 1}.")
+        self._actions[:] = actions
+
+    def step_wait(self):
+        t, a = self.tables, self._actions
+        k = self._image * NUM_ACTIONS + a
+        image = t.next_pose[k]
+        now = t.declarable[image * NUM_INSTANCES + self._row]
+        declare = a == DECLARE
+        rewards = self._rewards[(declare << 3) | (t.legal[k] << 2) | (self._declarable << 1) | now]
+        success = declare & self._declarable
+        self._image[:] = image
+        self._declarable[:] = now
+        self._steps += 1
+        truncated = (self._steps >= self.config.budget) & ~declare
+        dones = declare | truncated
+        if self.step_info:
+            infos = self._infos(self._all)
+            for info, cut in zip(infos, truncated.tolist(), strict=True):
+                info["TimeLimit.truncated"] = cut
+        else:
+            infos = [{} for _ in range(self.num_envs)]
+        if dones.any():
+            self._finish_episodes(np.flatnonzero(dones), declare, success, truncated, infos)
+        return self._observe(), rewards, dones, infos
+
+    def action_masks(self) -> np.ndarray:
+        """Bool [n_envs, 7]: the actions whose move exists in each slot's current pose."""
+        return self.tables.legal.reshape(-1, NUM_ACTIONS)[self._image]
+
+    def close(self) -> None:
+        """Nothing to release: the tables are plain arrays."""
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        """The env-wide attribute ``attr_name`` once per slot (all slots share one env object)."""
+        return [getattr(self, attr_name)] * len(self._slots(indices))
+
+    def set_attr(self, attr_name: str, value, indices=None) -> None:
+        """Set an env-wide attribute; only for all slots at once, since they share one env object."""
+        if len(self._slots(indices)) != self.num_envs:
+            raise ValueError(
+                f"SearchVecEnv.set_attr({attr_name!r}) applies to all slots at once, not to some."
+            )
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        """Per-slot results of ``action_masks`` (the one per-episode method, for maskable algorithms)."""
+        if method_name != "action_masks":
+            raise AttributeError(
+                f"SearchVecEnv has no per-episode method {method_name!r}; it has action_masks."
+            )
+        masks = self.action_masks()
+        return [masks[i] for i in self._slots(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._slots(indices))
+
+    def _slots(self, indices) -> list[int]:
+        return list(self._get_indices(indices))
+
+    # -- episodes --------------------------------------------------------------------------------------
+    def _start_episodes(self, slots: np.ndarray) -> None:
+        """Begin a new episode in each of ``slots``: draw (or take the next) task."""
+        t = self.tables
+        if self.tasks is not None:
+            k = slots + self.num_envs * (self._task_round[slots] % self._tasks_per_slot[slots])
+            self._task_round[slots] += 1
+            starts, rows = self._task_starts[k], self._task_rows[k]
+        else:
+            starts, rows = self._pool.sample(t, self._draw_uniforms(slots))
+        self._image[slots] = starts
+        self._start[slots] = starts
+        self._row[slots] = rows
+        self._steps[slots] = 0
+        self._declarable[slots] = t.declarable[starts * NUM_INSTANCES + rows]
+
+    def _draw_uniforms(self, slots: np.ndarray) -> np.ndarray:
+        """The next task's uniforms [len(slots), 3] from each slot's generator, drawn in blocks."""
+        for i in slots[self._cursor[slots] >= UNIFORM_BLOCK].tolist():
+            self._uniforms[i] = self._generators[i].random((UNIFORM_BLOCK, UNIFORMS_PER_TASK))
+            self._cursor[i] = 0
+        uniforms = self._uniforms[slots, self._cursor[slots]]
+        self._cursor[slots] += 1
+        return uniforms
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        """Every slot's observation, written into the next buffer set."""
+        t = self.tables
+        obs = self._buffers[self._which]
+        self._which ^= 1
+        np.take(t.objects, self._image, axis=0, out=obs["objects"], mode="clip")
+        obs["objects"][self._all, self._row, 0] = 1.0
+        np.take(t.allowed, self._image, axis=0, out=obs["allowed"], mode="clip")
+        np.take(t.crop_row, self._image * NUM_INSTANCES + self._row, out=self._crop_rows, mode="clip")
+        for table, index, key in (
+            (self._view16, self._image_t, "view"),
+            (self._crops16, self._crop_rows_t, "crop"),
+        ):
+            if self._cast:
+                torch.index_select(table, 0, index, out=self._stage16)
+                torch.from_numpy(obs[key]).copy_(self._stage16)
+            else:
+                torch.index_select(table, 0, index, out=torch.from_numpy(obs[key]))
+        if self.copy_obs:
+            return {key: value.copy() for key, value in obs.items()}
+        return obs
+
+    def _gather(self, slots: np.ndarray) -> dict[str, np.ndarray]:
+        """Fresh observation arrays of ``slots`` (for terminal observations)."""
+        t = self.tables
+        image, rows = self._image[slots], self._row[slots]
+        objects = t.objects[image]
+        objects[np.arange(len(slots)), rows, 0] = 1.0
+        crop_rows = t.crop_row[image * NUM_INSTANCES + rows]
+        return {
+            "objects": objects,
+            "view": self._embeddings(self._view16, image),
+            "crop": self._embeddings(self._crops16, crop_rows),
+            "allowed": t.allowed[image],
+        }
+
+    def _embeddings(self, table: torch.Tensor, rows: np.ndarray) -> np.ndarray:
+        """Fresh rows of an embedding table in the observation dtype."""
+        gathered = torch.index_select(table, 0, torch.from_numpy(rows))
+        return (gathered.float() if self._cast else gathered).numpy()
+
+    def _infos(self, slots: np.ndarray) -> list[dict]:
+        """The slots' infos, as :class:`~avos.env.SearchEnv` gives them."""
+        t = self.tables
+        image, row = self._image[slots], self._row[slots]
+        flat = image * NUM_INSTANCES + row
+        names, scans = t.flat_image_names, t.scans
+        return [
+            {
+                "scan": scans[s],
+                "target": INSTANCE_NAMES[r],
+                "image": names[i],
+                "step": k,
+                "declarable": d,
+                "target_in_view": v,
+                "shortest_path": p,
+            }
+            for i, s, r, k, d, v, p in zip(
+                image.tolist(),
+                t.scan_of[image].tolist(),
+                row.tolist(),
+                self._steps[slots].tolist(),
+                self._declarable[slots].tolist(),
+                t.in_view[flat].tolist(),
+                t.shortest[self._start[slots] * NUM_INSTANCES + row].tolist(),
+                strict=True,
+            )
+        ]
+
+    def _finish_episodes(self, ended, declare, success, truncated, infos: list[dict]) -> None:
+        """Complete the ended slots' infos (final info, terminal observation), then start new episodes."""
+        slots = ended.tolist()
+        final = self._gather(ended)
+        objects, view, crop, allowed = (final[key] for key in OBS_KEYS)
+        boxes = self.tables.top_boxes[self._image[ended], self._row[ended]]
+        finals = [infos[i] for i in slots] if self.step_info else self._infos(ended)
+        flags = zip(declare[ended].tolist(), success[ended].tolist(), truncated[ended].tolist(), strict=True)
+        for j, (i, info, (declared, ok, cut)) in enumerate(zip(slots, finals, flags, strict=True)):
+            if declared:
+                info["declared_box"] = boxes[j]
+            info["is_success"] = ok
+            info["terminal_observation"] = {
+                "objects": objects[j],
+                "view": view[j],
+                "crop": crop[j],
+                "allowed": allowed[j],
+            }
+            info["TimeLimit.truncated"] = cut
+            infos[i] = info
+        self._start_episodes(ended)
+        if self.step_info:
+            for i, info in zip(slots, self._infos(ended), strict=True):
+                self.reset_infos[i] = info

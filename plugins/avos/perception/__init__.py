@@ -1,0 +1,1 @@
+"""Perception y = g(x, o) (SPEC §2): proposals, instance classifier, CNN embeddings, feature store."""

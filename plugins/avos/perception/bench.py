@@ -1,0 +1,79 @@
+"""``avos bench features``: seconds per image of each perception stage, and projected store build times."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from avos.dataset.world import open_world
+from avos.perception.cache import single_thread
+from avos.perception.classifier import load_classifier
+from avos.perception.embedding import load_embedding_model
+from avos.perception.features import STAGES, scan_features
+from avos.perception.proposals import make_proposer
+
+
+def bench_features(
+    world_root: str,
+    classifier_path: str,
+    methods: tuple[str, ...] = ("gt", "selective-search"),
+    images_per_scan: int = 8,
+    embedding: str = "efficientnet-lite0",
+) -> dict:
+    """Time :func:`~avos.perception.features.scan_features` stage by stage on a sample of every scan's images.
+
+    One thread, as each ``cache-features`` worker runs. Stage times are CPU seconds (robust to other load on
+    the machine); ``wall_per_image`` is the elapsed time. Returns ``{"images": n, "load_seconds": s,
+    "methods": {method: {"per_image": {stage: s, "total": s}, "wall_per_image": s, "crops_per_image": k}}}``.
+    """
+    single_thread()
+    start = time.perf_counter()
+    classifier = load_classifier(classifier_path)
+    embedder = load_embedding_model(embedding)
+    load_seconds = time.perf_counter() - start
+    world = open_world(world_root)
+    samples = []
+    for name in world.scan_names:
+        scan = world.scan(name)
+        count = min(images_per_scan, len(scan))
+        samples.append((scan, np.linspace(0, len(scan) - 1, count).round().astype(int).tolist()))
+    n = sum(len(indices) for _, indices in samples)
+    results = {}
+    for method in methods:
+        propose = make_proposer(method)
+        timings: dict[str, float] = {}
+        crops = 0
+        wall = time.perf_counter()
+        for scan, indices in samples:
+            arrays, _ = scan_features(scan, propose, classifier, embedder, timings=timings, images=indices)
+            crops += len(arrays["crops"])
+        wall = (time.perf_counter() - wall) / n
+        per_image = {stage: timings.get(stage, 0.0) / n for stage in STAGES}
+        per_image["total"] = sum(per_image.values())
+        results[method] = {"per_image": per_image, "wall_per_image": wall, "crops_per_image": crops / n}
+    return {"images": n, "load_seconds": load_seconds, "methods": results}
+
+
+def preset_image_counts(presets: tuple[str, ...] = ("tiny", "small", "paper"), seed: int = 0) -> dict[str, int]:
+    """Images in each synthetic world preset, from its layouts and pose graphs (nothing is rendered)."""
+    from avos.synthetic.posegraph import HEADINGS, build_pose_graph
+    from avos.synthetic.scan import layout_scan
+    from avos.synthetic.scene import free_floor
+    from avos.synthetic.world import PRESETS, world_specs
+
+    counts = {}
+    for preset in presets:
+        counts[preset] = 0
+        for split in world_specs(PRESETS[preset], seed).values():
+            for spec in split.values():
+                apartment, arrangement, rngs = layout_scan(spec)
+                clearance, bounds = free_floor(apartment, arrangement)
+                positions, _ = build_pose_graph(clearance, bounds, spec.spacing, rngs["positions"])
+                counts[preset] += len(positions) * HEADINGS
+    return counts
+
+
+def projected_seconds(per_image: float, images: int, cores: int, load_seconds: float) -> float:
+    """Wall time of ``cache-features --workers cores`` for ``images`` images (scans spread over the cores)."""
+    return images * per_image / cores + load_seconds

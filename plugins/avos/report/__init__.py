@@ -1,0 +1,1 @@
+"""Pictures and reports: top-down maps, contact sheets, tables and plots."""

@@ -1,0 +1,420 @@
+"""Recurrent dueling Q-network and the SB3 policy that holds its online and target copies.
+
+Data path of one step (``net_arch`` keys in brackets)::
+
+    obs[key] ──(input noise, source dropout: training only)── branch MLP per key [branches]
+      └─ concat of all branches ── MLP [pre_lstm] ── LSTM [lstm_hidden × lstm_layers]
+           ├─ MLP [value] ── Linear → V
+           └─ MLP [advantage] ─┬─ Linear → A            Q = V + A − mean(A)
+                               └─ (obs[advantage_extra_key] concatenated here, if set)
+
+``post_lstm`` is an MLP shared by both streams, between the LSTM and the stream MLPs. The paper's "FC 2048
+split 1024/1024 into the two streams" is the same function as ``post_lstm=[], value=[1024], advantage=[1024]``
+(two 1024-unit layers on the same input), which is how it is written here.
+
+With ``action_mask_key`` set, ``obs[action_mask_key]`` (1 = allowed) sets the Q-value of every forbidden
+action to −inf: greedy actions, random ε actions and the max in the TD target never pick a forbidden action.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim, preprocess_obs
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+#: The key under which a non-Dict observation appears in per-key settings (branches, noise, dropout).
+SINGLE_KEY = "obs"
+
+#: Layer sizes used where ``net_arch`` leaves a key out.
+DEFAULT_NET_ARCH: dict[str, Any] = {
+    "branches": [],
+    "pre_lstm": [64],
+    "lstm_hidden": 64,
+    "lstm_layers": 1,
+    "post_lstm": [],
+    "value": [64],
+    "advantage": [64],
+}
+
+LSTMStates = tuple[th.Tensor, th.Tensor]
+_LEAF_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary)
+
+
+def check_observation_space(observation_space: spaces.Space) -> None:
+    """Refuse an observation space the Q-network cannot encode.
+
+    Parameters
+    ----------
+    observation_space
+        Box, Discrete, MultiDiscrete, MultiBinary, or a flat Dict of those.
+
+    Raises
+    ------
+    ValueError
+        Naming the space (and the key, inside a Dict) that is not supported.
+    """
+    if isinstance(observation_space, spaces.Dict):
+        for key, sub in observation_space.spaces.items():
+            if not isinstance(sub, _LEAF_SPACES):
+                raise ValueError(
+                    f"DRQN cannot handle the observation space {observation_space}: key {key!r} is {sub}; "
+                    "use Box, Discrete, MultiDiscrete or MultiBinary values in a flat Dict."
+                )
+    elif not isinstance(observation_space, _LEAF_SPACES):
+        raise ValueError(
+            f"DRQN cannot handle the observation space {observation_space}; use Box, Discrete, "
+            "MultiDiscrete, MultiBinary or a flat Dict of those."
+        )
+
+
+def as_dict(obs: Any) -> dict[str, Any]:
+    """View an observation (tensor, array or dict) as a dict of named parts."""
+    return obs if isinstance(obs, dict) else {SINGLE_KEY: obs}
+
+
+def _mlp(in_dim: int, sizes: list[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
+    layers: list[nn.Module] = []
+    for size in sizes:
+        layers += [nn.Linear(in_dim, size), activation_fn()]
+        in_dim = size
+    return nn.Sequential(*layers), in_dim
+
+
+def _per_key(name: str, value: Any, keys: list[str], default: Any) -> dict[str, Any]:
+    """Expand a setting given once for all keys, or per key, into a dict over ``keys``."""
+    if not isinstance(value, dict):
+        return {key: default if value is None else value for key in keys}
+    unknown = sorted(set(value) - set(keys))
+    if unknown:
+        raise ValueError(f"{name} names observation keys {unknown} that are not network inputs {keys}.")
+    return {key: value.get(key, default) for key in keys}
+
+
+class RecurrentDuelingQNetwork(nn.Module):
+    """Per-key input branches → FC → LSTM → FC → dueling head (see the module docstring).
+
+    Parameters
+    ----------
+    observation_space
+        The (possibly Dict) observation space.
+    n_actions
+        Number of discrete actions.
+    net_arch
+        Layer sizes; keys as in :data:`DEFAULT_NET_ARCH`. ``branches`` is one list for every key or a dict
+        ``{key: [sizes]}`` (keys left out are only flattened).
+    activation_fn
+        Activation after every hidden layer.
+    action_mask_key, advantage_extra_key
+        Dict keys used as the action mask and as the extra advantage input; they are not branch inputs.
+    input_noise
+        σ of the multiplicative Gaussian noise x·(1 + N(0, σ)), one float for every key or ``{key: σ}``.
+    input_dropout
+        Probability of zeroing a key's whole input (one draw per sample and step), one float or ``{key: p}``;
+        kept inputs are scaled by 1/(1 − p) as in ordinary dropout.
+    normalize_images
+        Divide image observations by 255.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        n_actions: int,
+        net_arch: dict[str, Any] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        action_mask_key: str | None = None,
+        advantage_extra_key: str | None = None,
+        input_noise: float | dict[str, float] | None = None,
+        input_dropout: float | dict[str, float] | None = None,
+        normalize_images: bool = True,
+    ):
+        super().__init__()
+        check_observation_space(observation_space)
+        arch = dict(DEFAULT_NET_ARCH)
+        unknown = sorted(set(net_arch or {}) - set(arch))
+        if unknown:
+            raise ValueError(f"net_arch keys {unknown} are unknown; use some of {sorted(arch)}.")
+        arch.update(net_arch or {})
+        self.observation_space = observation_space
+        self.n_actions = n_actions
+        self.normalize_images = normalize_images
+        self.action_mask_key = action_mask_key
+        self.advantage_extra_key = advantage_extra_key
+
+        subspaces = as_dict(
+            observation_space.spaces if isinstance(observation_space, spaces.Dict) else observation_space
+        )
+        for role, key in (("action_mask_key", action_mask_key), ("advantage_extra_key", advantage_extra_key)):
+            if key is not None and (not isinstance(observation_space, spaces.Dict) or key not in subspaces):
+                raise ValueError(
+                    f"{role}={key!r} is not a key of the Dict observation space {observation_space}."
+                )
+        if action_mask_key is not None and get_flattened_obs_dim(subspaces[action_mask_key]) != n_actions:
+            raise ValueError(
+                f"action_mask_key {action_mask_key!r} must hold one entry per action ({n_actions})."
+            )
+        self.input_keys = [key for key in subspaces if key not in (action_mask_key, advantage_extra_key)]
+        if not self.input_keys:
+            raise ValueError(f"The observation space {observation_space} leaves no key to feed the network.")
+
+        branch_sizes = _per_key("net_arch['branches']", arch["branches"], self.input_keys, [])
+        self.noise_sigma = _per_key("input_noise", input_noise, self.input_keys, 0.0)
+        self.dropout_p = _per_key("input_dropout", input_dropout, self.input_keys, 0.0)
+        self.branches = nn.ModuleDict()
+        merged_dim = 0
+        for key in self.input_keys:
+            self.branches[key], out_dim = _mlp(
+                get_flattened_obs_dim(subspaces[key]), list(branch_sizes[key]), activation_fn
+            )
+            merged_dim += out_dim
+        self.pre_lstm, lstm_in = _mlp(merged_dim, list(arch["pre_lstm"]), activation_fn)
+        self.lstm = nn.LSTM(lstm_in, int(arch["lstm_hidden"]), num_layers=int(arch["lstm_layers"]))
+        self.post_lstm, latent_dim = _mlp(int(arch["lstm_hidden"]), list(arch["post_lstm"]), activation_fn)
+        self.value_mlp, value_dim = _mlp(latent_dim, list(arch["value"]), activation_fn)
+        self.value_out = nn.Linear(value_dim, 1)
+        self.advantage_mlp, adv_dim = _mlp(latent_dim, list(arch["advantage"]), activation_fn)
+        extra_dim = (
+            0 if advantage_extra_key is None else get_flattened_obs_dim(subspaces[advantage_extra_key])
+        )
+        self.advantage_out = nn.Linear(adv_dim + extra_dim, n_actions)
+
+    @property
+    def lstm_state_shape(self) -> tuple[int, int]:
+        """(layers, hidden): an env's LSTM state is two arrays of this shape (with an env axis)."""
+        return self.lstm.num_layers, self.lstm.hidden_size
+
+    def _flat_inputs(self, obs: dict[str, th.Tensor], lead: tuple[int, ...]) -> dict[str, th.Tensor]:
+        """Preprocess (one-hot, image scaling) each key and flatten it to ``(*lead, dim)``."""
+        n = int(np.prod(lead))
+        space = self.observation_space
+        parts = {}
+        for key, value in obs.items():
+            sub = space[key] if isinstance(space, spaces.Dict) else space
+            value = value.reshape(n, *value.shape[len(lead) :])
+            parts[key] = preprocess_obs(value, sub, self.normalize_images).reshape(*lead, -1).float()
+        return parts
+
+    def _regularise(self, key: str, x: th.Tensor) -> th.Tensor:
+        """Multiplicative Gaussian noise and whole-source dropout, in training mode only."""
+        if not self.training:
+            return x
+        sigma, p = self.noise_sigma[key], self.dropout_p[key]
+        if sigma > 0:
+            x = x * (1.0 + sigma * th.randn_like(x))
+        if p > 0:
+            keep = (th.rand(x.shape[:-1] + (1,), device=x.device) >= p).to(x.dtype)
+            x = x * keep / (1.0 - p)
+        return x
+
+    def forward(
+        self, obs: th.Tensor | dict[str, th.Tensor], lstm_states: LSTMStates | None = None
+    ) -> tuple[th.Tensor, LSTMStates]:
+        """Q-values of a batch of sequences.
+
+        Parameters
+        ----------
+        obs
+            Tensor or dict of tensors shaped ``(seq_len, batch, *obs_shape)``.
+        lstm_states
+            ``(h, c)`` each ``(lstm_layers, batch, lstm_hidden)``; zeros when None.
+
+        Returns
+        -------
+        q_values, lstm_states
+            ``(seq_len, batch, n_actions)`` with forbidden actions at −inf, and the LSTM state after the last
+            step.
+        """
+        obs = as_dict(obs)
+        lead = tuple(next(iter(obs.values())).shape[:2])
+        parts = self._flat_inputs(obs, lead)
+        merged = th.cat([self.branches[k](self._regularise(k, parts[k])) for k in self.input_keys], dim=-1)
+        lstm_out, lstm_states = self.lstm(self.pre_lstm(merged), lstm_states)
+        latent = self.post_lstm(lstm_out)
+        value = self.value_out(self.value_mlp(latent))
+        adv_in = self.advantage_mlp(latent)
+        if self.advantage_extra_key is not None:
+            adv_in = th.cat([adv_in, parts[self.advantage_extra_key]], dim=-1)
+        advantage = self.advantage_out(adv_in)
+        q_values = value + advantage - advantage.mean(dim=-1, keepdim=True)
+        mask = self.action_mask(parts)
+        if mask is not None:
+            q_values = q_values.masked_fill(~mask, float("-inf"))
+        return q_values, lstm_states
+
+    def action_mask(self, obs: dict[str, th.Tensor]) -> th.Tensor | None:
+        """Boolean allowed-action mask ``(*lead, n_actions)`` of flattened inputs; None without a mask key."""
+        if self.action_mask_key is None:
+            return None
+        return obs[self.action_mask_key] > 0.5
+
+
+class RecurrentDuelingQPolicy(BasePolicy):
+    """SB3 policy holding the online ``q_net`` and the ``q_net_target`` of :class:`DRQN`.
+
+    Parameters
+    ----------
+    observation_space, action_space
+        Spaces of the env; the action space must be Discrete.
+    lr_schedule
+        Learning-rate schedule for the optimizer (over ``q_net`` only).
+    net_arch, activation_fn, action_mask_key, advantage_extra_key, input_noise, input_dropout
+        See :class:`RecurrentDuelingQNetwork`.
+    normalize_images
+        Divide image observations by 255.
+    optimizer_class, optimizer_kwargs
+        Optimizer (Adam by default) and its extra arguments.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        net_arch: dict[str, Any] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        action_mask_key: str | None = None,
+        advantage_extra_key: str | None = None,
+        input_noise: float | dict[str, float] | None = None,
+        input_dropout: float | dict[str, float] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ):
+        if not isinstance(action_space, spaces.Discrete):
+            raise ValueError(f"DRQN needs a Discrete action space, not {action_space}.")
+        super().__init__(
+            observation_space,
+            action_space,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+        self.net_kwargs = dict(
+            net_arch=net_arch,
+            activation_fn=activation_fn,
+            action_mask_key=action_mask_key,
+            advantage_extra_key=advantage_extra_key,
+            input_noise=input_noise,
+            input_dropout=input_dropout,
+            normalize_images=normalize_images,
+        )
+        self.q_net = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs)
+        self.q_net_target = RecurrentDuelingQNetwork(
+            observation_space, int(action_space.n), **self.net_kwargs
+        )
+        self.q_net_target.load_state_dict(self.q_net.state_dict())
+        self.q_net_target.eval()  # set_training_mode() never switches it: no noise or dropout in targets
+        self.optimizer = self.optimizer_class(
+            self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+
+    @property
+    def lstm_hidden_state_shape(self) -> tuple[int, int, int]:
+        """``(lstm_layers, 1, lstm_hidden)``, as sb3-contrib's recurrent policies name it."""
+        layers, hidden = self.q_net.lstm_state_shape
+        return layers, 1, hidden
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            self.net_kwargs, optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs
+        )
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        """Train mode (noise and dropout on) for the online network only."""
+        self.q_net.train(mode)
+        self.training = mode
+
+    def step(
+        self, obs: th.Tensor | dict[str, th.Tensor], lstm_states: LSTMStates, episode_starts: th.Tensor
+    ) -> tuple[th.Tensor, LSTMStates]:
+        """Q-values of one step of ``n_envs`` environments, resetting the LSTM state where an episode starts.
+
+        Parameters
+        ----------
+        obs
+            Tensor or dict of tensors shaped ``(n_envs, *obs_shape)``.
+        lstm_states
+            ``(h, c)`` each ``(lstm_layers, n_envs, lstm_hidden)``.
+        episode_starts
+            ``(n_envs,)`` float, 1 where ``obs`` is the first observation of an episode.
+        """
+        keep = (1.0 - episode_starts).view(1, -1, 1)
+        states = (lstm_states[0] * keep, lstm_states[1] * keep)
+        obs = {key: value.unsqueeze(0) for key, value in as_dict(obs).items()}
+        q_values, states = self.q_net(obs, states)
+        return q_values[0], states
+
+    def act(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        lstm_states: LSTMStates,
+        episode_starts: th.Tensor,
+        exploration_rate: float = 0.0,
+    ) -> tuple[th.Tensor, LSTMStates]:
+        """ε-greedy actions; the LSTM state advances on every step, whichever action is taken.
+
+        A random action is uniform over the allowed actions (all actions without a mask key).
+        """
+        q_values, states = self.step(obs, lstm_states, episode_starts)
+        actions = q_values.argmax(dim=-1)
+        if exploration_rate > 0:
+            allowed = th.isfinite(q_values).float()
+            random_actions = th.multinomial(allowed, 1).squeeze(-1)
+            explore = th.rand(actions.shape, device=actions.device) < exploration_rate
+            actions = th.where(explore, random_actions, actions)
+        return actions, states
+
+    def _predict(self, observation: Any, deterministic: bool = True) -> th.Tensor:
+        # One step from a zero state; recurrent callers go through predict()/act().
+        n = next(iter(as_dict(observation).values())).shape[0]
+        layers, hidden = self.q_net.lstm_state_shape
+        zeros = th.zeros(layers, n, hidden, device=self.device)
+        return self.act(observation, (zeros, zeros), th.ones(n, device=self.device))[0]
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+        exploration_rate: float = 0.0,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Actions and the next LSTM state, with the same arguments and shapes as sb3-contrib's RecurrentPPO.
+
+        Parameters
+        ----------
+        observation
+            One observation or a batch of ``n_envs``.
+        state
+            ``(h, c)`` numpy arrays ``(lstm_layers, n_envs, lstm_hidden)``; zeros when None.
+        episode_start
+            ``(n_envs,)`` bools: reset the state of those envs before this step.
+        deterministic
+            Unused by the policy itself (it is greedy); :meth:`DRQN.predict` passes ``exploration_rate``
+            instead.
+        exploration_rate
+            Probability of a random (allowed) action per env.
+        """
+        self.set_training_mode(False)
+        obs_tensor, vectorized_env = self.obs_to_tensor(observation)
+        n_envs = next(iter(as_dict(obs_tensor).values())).shape[0]
+        if state is None:
+            layers, hidden = self.q_net.lstm_state_shape
+            state = (np.zeros((layers, n_envs, hidden), np.float32),) * 2
+        if episode_start is None:
+            episode_start = np.zeros(n_envs, dtype=bool)
+        with th.no_grad():
+            states = tuple(th.as_tensor(np.asarray(s), dtype=th.float32, device=self.device) for s in state)
+            starts = th.as_tensor(np.asarray(episode_start), dtype=th.float32, device=self.device).reshape(-1)
+            actions, states = self.act(obs_tensor, states, starts, exploration_rate)
+        actions = actions.cpu().numpy()
+        if not vectorized_env:
+            actions = actions.squeeze(axis=0)
+        return actions, (states[0].cpu().numpy(), states[1].cpu().numpy())

@@ -1,0 +1,97 @@
+"""Task lists (the 3-column CSV) and training task draws."""
+
+import numpy as np
+import pytest
+from avos import AvosError
+from avos.dataset.instances import INSTANCE_IDS, TRAINING_OBJECTS
+from avos.env import Task, load_tables
+from avos.env.rules import EnvConfig
+from avos.env.synthetic import write_synthetic_store
+from avos.env.tasks import TrainingPool
+from avos.evaluation import read_tasks, write_tasks
+
+TASKS = [
+    Task("Home_005_2", "mahatma_rice", "000520000010101.jpg"),
+    Task("Home_001_2", "coca_cola_glass_bottle", "000120000230101.jpg"),
+]
+
+
+def test_write_then_read_round_trips_in_the_reference_format(tmp_path):
+    path = tmp_path / "tasks.csv"
+    write_tasks(path, TASKS)
+    assert path.read_text() == (
+        "Home_005_2,mahatma_rice,000520000010101.jpg\nHome_001_2,coca_cola_glass_bottle,000120000230101.jpg\n"
+    )
+    assert read_tasks(path) == TASKS
+
+
+def test_blank_lines_and_spaces_are_tolerated(tmp_path):
+    path = tmp_path / "tasks.csv"
+    path.write_text("\nHome_005_2, mahatma_rice ,000520000010101.jpg\n\n")
+    assert read_tasks(path) == TASKS[:1]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "Home_005_2,mahatma_rice,000520000010101.jpg\nHome_005_2,mahatma_rice\n",
+            "row 2: expected 3 fields",
+        ),
+        ("Home_005_2,mahatma_rice,a.jpg,extra\n", "row 1: expected 3 fields"),
+        ("Home_005_2,,000520000010101.jpg\n", "row 1: expected 3 fields"),
+        ("scene,object,start_image\n", "row 1: unknown object 'object'"),
+        ("Home_005_2,rice,000520000010101.jpg\n", "row 1: unknown object 'rice'"),
+        ("\n\n", "no rows"),
+    ],
+)
+def test_malformed_rows_are_refused_naming_the_row(tmp_path, text, message):
+    path = tmp_path / "tasks.csv"
+    path.write_text(text)
+    with pytest.raises(AvosError, match=message):
+        read_tasks(path)
+
+
+def test_a_missing_file_is_refused(tmp_path):
+    with pytest.raises(AvosError, match="not found"):
+        read_tasks(tmp_path / "none.csv")
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory):
+    splits = {"train": ["Home_001_1", "Home_002_1"], "test": ["Home_003_1"]}
+    store = write_synthetic_store(tmp_path_factory.mktemp("tasks") / "store", splits, side=3, dim=4)
+    return load_tables(store, ["Home_001_1", "Home_002_1", "Home_003_1"], EnvConfig())
+
+
+def test_training_draws_cover_the_split_the_present_objects_and_every_start(tables):
+    pool = TrainingPool.build(tables, ["Home_001_1", "Home_002_1"])
+    starts, rows = pool.sample(tables, np.random.default_rng(0).random((20000, 3)))
+    scans = tables.scan_of[starts]
+    assert set(scans.tolist()) == {0, 1}  # never the test scan
+    assert abs((scans == 0).mean() - 0.5) < 0.02  # scans uniformly
+    training = {INSTANCE_IDS[n] - 1 for n in TRAINING_OBJECTS}
+    for s in (0, 1):
+        present = set(tables.present_rows(s).tolist()) & training
+        drawn = rows[scans == s]
+        assert set(drawn.tolist()) == present  # exactly the training objects present in the scan
+        counts = np.bincount(drawn, minlength=33)[sorted(present)]
+        assert counts.min() > 0.7 * counts.mean()  # objects uniformly
+        local = starts[scans == s] - tables.offsets[s]
+        size = tables.offsets[s + 1] - tables.offsets[s]
+        assert set(local.tolist()) == set(range(size))  # every image can start
+
+
+def test_extreme_uniforms_stay_in_range(tables):
+    pool = TrainingPool.build(tables, ["Home_001_1"])
+    starts, rows = pool.sample(tables, np.array([[0.0, 0.0, 0.0], [np.nextafter(1, 0)] * 3]))
+    assert starts[0] == 0 and starts[1] == tables.offsets[1] - 1
+    assert rows[0] == pool.rows[0, 0] and rows[1] == pool.rows[0, pool.counts[0] - 1]
+
+
+def test_unknown_objects_and_objects_never_present_are_refused(tables):
+    with pytest.raises(AvosError, match="unknown object 'mug'"):
+        TrainingPool.build(tables, ["Home_001_1"], ["mug"])
+    absent = [n for n, i in INSTANCE_IDS.items() if i - 1 not in tables.present_rows(0)]
+    with pytest.raises(AvosError, match="shows any of the"):
+        TrainingPool.build(tables, ["Home_001_1"], absent)
