@@ -19,12 +19,20 @@ def bench_env(
 ) -> None:
     """Median steps/s of SearchEnv and of the batched SearchVecEnv, uniform random actions, one thread."""
     import torch
-    from avos.env.bench import bench_search_env, bench_vec_env, machine
+    from avos.env.bench import bench_copy_floor, bench_search_env, bench_vec_env, machine
     from avos.env.rules import EnvConfig
     from avos.env.synthetic import synthetic_tables
 
     torch.set_num_threads(1)
-    sizes = [int(n) for n in episodes.split(",") if n.strip()]
+    try:
+        sizes = [int(n) for n in episodes.split(",") if n.strip()]
+    except ValueError:
+        raise typer.BadParameter(
+            f"{episodes!r}: give whole numbers such as 1,64,1024.", param_hint="--episodes"
+        ) from None
+    kinds = [d.strip() for d in dtypes.split(",") if d.strip()]
+    if not set(kinds) <= {"float32", "float16"}:
+        raise typer.BadParameter(f"{dtypes!r}: use float32, float16 or both.", param_hint="--dtypes")
     console.print(f"machine: {machine()}")
     with console.status("building the synthetic store"):
         tables = synthetic_tables(scans, side, dim)
@@ -33,11 +41,14 @@ def bench_env(
         f"{len(tables.crops) - 1} crops; {repeats} repeats, uniform random actions over 7"
     )
     table = Table("environment", "embeddings", "episodes", "median steps/s", "per CPU-second", "all repeats")
-    for dtype in [d.strip() for d in dtypes.split(",") if d.strip()]:
+    for dtype in kinds:
         config = EnvConfig(embedding_dtype=dtype)
         cases = [("SearchEnv", 1, bench_search_env(tables, steps, repeats, config))]
         for n in sizes:
             cases.append(("SearchVecEnv", n, bench_vec_env(tables, n, max(steps // n, 100), repeats, config)))
+        if sizes:
+            n = max(sizes)
+            cases.append(("memory-copy ceiling", n, bench_copy_floor(n, dim, max(steps // n, 100), repeats, config)))
         for name, n, rate in cases:
             row = [
                 f"{rate.median:,.0f}",
@@ -46,6 +57,10 @@ def bench_env(
             ]
             table.add_row(name, dtype, str(n), *row)
     console.print(table)
+    console.print(
+        "memory-copy ceiling: steps/s if a step did nothing but copy that many observations of this size; "
+        "no env returning such arrays can be faster on this machine."
+    )
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

@@ -17,7 +17,7 @@ class AvosGroup(TyperGroup):
         try:
             return super().invoke(ctx)
         except AvosError as exc:
-            console.print(f"[bold red]Error:[/] {escape(str(exc))}")
+            console.print(f"[bold red]Error:[/] {escape(str(exc))}", soft_wrap=True)
             raise typer.Exit(2) from None
 
 

@@ -109,9 +109,7 @@ def test_round_trip(tmp_path):
     np.testing.assert_array_equal(scan.moves, inputs["moves"])
     assert scan.moves.shape == (n, 6) and MOVE_NAMES[5] == "rotate_cw"
     np.testing.assert_allclose(scan.positions, inputs["world_pos_mm"], atol=1e-9)
-    np.testing.assert_allclose(
-        scan.headings[:12], np.angle(np.exp(1j * np.arange(12) * np.pi / 6)), atol=1e-12
-    )
+    np.testing.assert_allclose(scan.headings[:12], np.angle(np.exp(1j * np.arange(12) * np.pi / 6)), atol=1e-12)
     for got, want in zip(scan.boxes, inputs["boxes"], strict=True):
         np.testing.assert_array_equal(got, want.reshape(-1, 6))
     assert scan.intrinsics == INTRINSICS
@@ -421,9 +419,7 @@ def test_open_world_with_splits_and_products(tmp_path):
     assert world.splits == splits
     assert world.split("train") == ["Home_001_1", "Home_002_1"] and world.split("test_apartment") == []
     assert world.difficulty("Home_001_2") == "medium" and world.difficulty("Home_009_1") == ""
-    assert [p.name for p in world.products["red_cup"]] == ["a.png", "b.png"] and list(world.products) == [
-        "red_cup"
-    ]
+    assert [p.name for p in world.products["red_cup"]] == ["a.png", "b.png"] and list(world.products) == ["red_cup"]
     scan = world.scan("Home_001_2")
     assert scan.name == "Home_001_2" and world.scan("Home_001_2") is scan
     assert scan.image_names[0] == "000120000010101.jpg"
@@ -482,23 +478,6 @@ def test_non_world_is_refused(tmp_path):
         open_world(tmp_path)
 
 
-@pytest.fixture(scope="module")
-def tiny_world(tmp_path_factory):
-    """A world from ``avos make-world --preset tiny`` (skipped until the generator is registered)."""
-    pytest.importorskip("avos.synthetic", reason="avos.synthetic (the world generator) is not importable yet")
-    import typer.main
-    from typer.testing import CliRunner
-
-    from avos_cli.main import app
-
-    if "make-world" not in typer.main.get_command(app).commands:
-        pytest.skip("`avos make-world` is not registered yet")
-    out = tmp_path_factory.mktemp("world") / "tiny"
-    result = CliRunner().invoke(app, ["make-world", "--preset", "tiny", "--out", str(out), "--seed", "0"])
-    assert result.exit_code == 0, result.output
-    return open_world(out)
-
-
 def test_generated_world_loads(tiny_world):
     assert tiny_world.scan_names
     for split in ("train", "test_arrangement", "test_apartment"):
@@ -552,13 +531,7 @@ def test_generated_poses_agree_with_moves_and_depth(tiny_world):
         q = _camera_coords(scan, j, world)
         with np.errstate(divide="ignore", invalid="ignore"):
             uu, vv = np.floor(fx * q[:, 0] / q[:, 2] + cx), np.floor(fy * q[:, 1] / q[:, 2] + cy)
-        inside = (
-            (q[:, 2] > 0)
-            & (uu >= 0)
-            & (uu < scan.intrinsics.width)
-            & (vv >= 0)
-            & (vv < scan.intrinsics.height)
-        )
+        inside = (q[:, 2] > 0) & (uu >= 0) & (uu < scan.intrinsics.width) & (vv >= 0) & (vv < scan.intrinsics.height)
         seen = other[vv[inside].astype(int), uu[inside].astype(int)]
         ok = seen > 0
         if ok.sum() >= 50:

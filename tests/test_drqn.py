@@ -283,6 +283,7 @@ def test_bad_settings_are_refused():
         DRQN("MlpLstmPolicy", "CartPole-v1", sampler="last")
 
 
+@pytest.mark.slow  # over a minute on 2 shared cores: 2 × 56M LSTM parameters
 def test_paper_sized_network_runs_an_update():
     # SPEC §4: object branch 165→512→512, two 512 feature branches, FC 1536, 3×1536 LSTM, FC 2048 split
     # 1024/1024 into the streams, allowed actions into the advantage stream, Adam 1e-5, tail sampling, 8+8.

@@ -108,9 +108,7 @@ def test_enter_stay_illegal_leave_and_correct_declaration(store):
 
 def test_plain_move_illegal_move_and_wrong_declaration(store):
     env = SearchEnv(store)
-    rewards, terminated, truncated, info = run(
-        env, 1, [5, 3, 4, 2, 0]
-    )  # rotate, left, right, backward, declare
+    rewards, terminated, truncated, info = run(env, 1, [5, 3, 4, 2, 0])  # rotate, left, right, backward, declare
     assert rewards == [-2, -5, -5, -5, -50]
     assert terminated and not truncated and info["is_success"] is False
     assert info["image"] == NAMES[0]  # illegal moves stay put
@@ -233,6 +231,15 @@ def test_gymnasium_and_sb3_checkers_pass(store):
         sb3_check_env(SearchEnv(store))
 
 
+def test_float16_embeddings_pass_the_checkers(store):
+    env = SearchEnv(store, config=EnvConfig(embedding_dtype="float16"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check_env(env)
+    obs, _ = env.reset(seed=0)
+    assert obs["view"].dtype == obs["crop"].dtype == np.float16 and obs["objects"].dtype == np.float32
+
+
 def test_registered_id_makes_the_env(store):
     env = gymnasium.make(ENV_ID, store=store, split="train")
     obs, info = env.reset(seed=0)
@@ -298,3 +305,20 @@ def test_missing_scan_and_unknown_split_are_refused(store):
 def test_bad_tasks_are_refused_naming_them(store, task, message):
     with pytest.raises(AvosError, match=message):
         SearchEnv(store, tasks=[task])
+
+
+def test_a_scan_built_with_another_embedding_model_is_refused(tmp_path):
+    root = make_store(tmp_path / "s")
+    write_scan_features(root / SCAN, SCAN, NAMES, scan_arrays(), {"proposals": "gt", "embedding_model": "other"})
+    SearchEnv(root)  # nothing expected: any model
+    with pytest.raises(AvosError, match=f"{SCAN}/manifest.json.*embedding_model='other', not 'test'"):
+        SearchEnv(root, config=EnvConfig(embedding_model="test"))
+
+
+def test_embedding_model_is_also_found_in_store_json_settings(tmp_path):
+    root = make_store(tmp_path / "s")
+    info = {"proposals": "gt", "settings": {"embedding_model": "test"}, "splits": {"train": {SCAN: ""}}}
+    write_store_info(root, info)
+    SearchEnv(root, config=EnvConfig(embedding_model="test"))
+    with pytest.raises(AvosError, match="store.json.*embedding_model='test'"):
+        SearchEnv(root, config=EnvConfig(embedding_model="other"))

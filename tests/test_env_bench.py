@@ -6,25 +6,10 @@ from avos_cli.main import app
 
 
 def test_bench_env_prints_every_case():
-    result = CliRunner().invoke(
-        app,
-        [
-            "bench",
-            "env",
-            "--scans",
-            "2",
-            "--side",
-            "3",
-            "--dim",
-            "8",
-            "--steps",
-            "400",
-            "--repeats",
-            "2",
-            "--episodes",
-            "1,8",
-        ],
-    )
+    args = ["bench", "env", "--scans", "2", "--side", "3", "--dim", "8", "--steps", "400", "--repeats", "2"]
+    result = CliRunner().invoke(app, [*args, "--episodes", "1,8", "--dtypes", "float32,float16"])
     assert result.exit_code == 0, result.output
-    lines = [line for line in result.output.splitlines() if "SearchEnv" in line or "SearchVecEnv" in line]
-    assert len(lines) == 3 and "machine:" in result.output
+    for dtype in ("float32", "float16"):
+        rows = [line for line in result.output.splitlines() if line.startswith("│ Search") and dtype in line]
+        assert len(rows) == 3  # SearchEnv, then the batched env at 1 and 8 episodes
+    assert "machine:" in result.output

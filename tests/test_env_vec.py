@@ -61,6 +61,15 @@ def test_training_draws_equal_seeded_search_envs(store, step_info):
     assert episodes > 20
 
 
+def test_float16_embeddings_are_equal_too(store):
+    config = EnvConfig(embedding_dtype="float16")
+    venv = SearchVecEnv(store, 3, seed=8, config=config)
+    reference = DummyVecEnv([lambda: SearchEnv(store, config=config)] * 3)
+    reference.seed(8)
+    compare(venv, reference, 100, 2, all_infos=False)
+    assert venv.reset()["view"].dtype == np.float16 and venv.observation_space["crop"].dtype == np.float16
+
+
 def test_budget_endings_are_equal_too(store):
     config = EnvConfig(budget=9)
     venv = SearchVecEnv(store, 3, seed=5, config=config, step_info=True)

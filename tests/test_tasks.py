@@ -8,7 +8,7 @@ from avos.env import Task, load_tables
 from avos.env.rules import EnvConfig
 from avos.env.synthetic import write_synthetic_store
 from avos.env.tasks import TrainingPool
-from avos.evaluation import read_tasks, write_tasks
+from avos.evaluation import make_tasks, read_tasks, write_tasks
 
 TASKS = [
     Task("Home_005_2", "mahatma_rice", "000520000010101.jpg"),
@@ -95,3 +95,19 @@ def test_unknown_objects_and_objects_never_present_are_refused(tables):
     absent = [n for n, i in INSTANCE_IDS.items() if i - 1 not in tables.present_rows(0)]
     with pytest.raises(AvosError, match="shows any of the"):
         TrainingPool.build(tables, ["Home_001_1"], absent)
+
+
+def test_make_tasks_draws_starts_per_present_pair(tables):
+    objects = ["red_cup", "mahatma_rice", "tapatio_hot_sauce", "advil_liqui_gels"]
+    scans = ["Home_003_1", "Home_001_1"]
+    tasks = make_tasks(tables, scans, objects, starts_per_pair=5, seed=4)
+    assert tasks == make_tasks(tables, scans, objects, starts_per_pair=5, seed=4)
+    pairs = [(s, o) for s in scans for o in objects if INSTANCE_IDS[o] - 1 in tables.present_rows(tables.scan_index(s))]
+    assert [(t.scan, t.target) for t in tasks] == [p for p in pairs for _ in range(5)]
+    for k in range(0, len(tasks), 5):
+        assert len({t.start for t in tasks[k : k + 5]}) == 5  # without replacement
+    in_view = make_tasks(tables, scans, objects, starts_per_pair=3, seed=0, target_in_view=True)
+    for task in in_view:
+        s = tables.scan_index(task.scan)
+        image = tables.image_index(s, task.start)
+        assert tables.in_view[image * 33 + INSTANCE_IDS[task.target] - 1]

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from avos.dataset.instances import NUM_INSTANCES
 from avos.env.rules import NUM_ACTIONS, EnvConfig
 from avos.env.search_env import SearchEnv
 from avos.env.tables import SearchTables
@@ -42,9 +43,7 @@ def _measure(run, steps_per_call: int, repeats: int) -> Rate:
     return Rate(statistics.median(walls), walls, statistics.median(cpus))
 
 
-def bench_search_env(
-    tables: SearchTables, steps: int, repeats: int, config: EnvConfig, seed: int = 0
-) -> Rate:
+def bench_search_env(tables: SearchTables, steps: int, repeats: int, config: EnvConfig, seed: int = 0) -> Rate:
     """Steps/s of one :class:`SearchEnv` under uniform random actions (resets included)."""
     env = SearchEnv(tables, config=config)
     env.reset(seed=seed)
@@ -74,6 +73,26 @@ def bench_vec_env(
         return steps
 
     run()  # warm up: page in the tables and the buffers
+    return _measure(run, n_envs, repeats)
+
+
+def bench_copy_floor(n_envs: int, dim: int, steps: int, repeats: int, config: EnvConfig) -> Rate:
+    """Episode-steps/s of merely copying ``n_envs`` observations per step (a contiguous memory copy).
+
+    No environment that returns fresh observation arrays of this size can step faster on this machine:
+    this is the memory-bandwidth ceiling the batched env's rate should be read against.
+    """
+    sources = 8  # more than the caches hold, as the env's tables are
+    width = 2 * dim * np.dtype(config.embedding_dtype).itemsize + (NUM_INSTANCES * 5 + NUM_ACTIONS) * 4
+    source = [np.ones((n_envs, width), np.uint8) for _ in range(sources)]
+    target = [np.empty((n_envs, width), np.uint8) for _ in range(2)]
+
+    def run() -> int:
+        for k in range(steps):
+            np.copyto(target[k & 1], source[k % sources])
+        return steps
+
+    run()
     return _measure(run, n_envs, repeats)
 
 

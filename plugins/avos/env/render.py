@@ -103,9 +103,7 @@ class Renderer:
             cv2.rectangle(rgb, _corner(boxes[row, :2]), _corner(boxes[row, 2:]), GREEN, 3 * scale)
             label = "declared" if declared else INSTANCE_NAMES[row]
             origin = (int(boxes[row, 0]), max(int(boxes[row, 1]) - 8 * scale, 20 * scale))
-            cv2.putText(
-                rgb, label, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale, GREEN, 2 * scale, cv2.LINE_AA
-            )
+            cv2.putText(rgb, label, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale, GREEN, 2 * scale, cv2.LINE_AA)
         return cv2.resize(rgb, IMAGE_SIZE, interpolation=cv2.INTER_AREA)
 
     def _scan_image(self, image: int) -> np.ndarray | None:

@@ -54,9 +54,7 @@ class EnvConfig(Strict):
     embedding_dtype: Literal["float32", "float16"] = "float32"
 
 
-def reward_for(
-    declare: bool, legal: bool, was_declarable: bool, is_declarable: bool, rewards: Rewards
-) -> float:
+def reward_for(declare: bool, legal: bool, was_declarable: bool, is_declarable: bool, rewards: Rewards) -> float:
     """The reward of one step by SPEC §3's rules, applied in order, each later one overriding.
 
     Parameters

@@ -48,9 +48,7 @@ def split_scans(store_info: dict, split: str, where) -> list[str]:
     """The scans of ``split`` named in the store's ``splits``, or an error listing the splits."""
     splits = store_info.get("splits", {})
     if split not in splits:
-        raise AvosError(
-            f"{where}: no split {split!r} in store.json; use one of {', '.join(splits) or 'none'}."
-        )
+        raise AvosError(f"{where}: no split {split!r} in store.json; use one of {', '.join(splits) or 'none'}.")
     return list(splits[split])
 
 
@@ -162,9 +160,7 @@ class SearchEnv(gym.Env):
     def step(self, action):
         a = check_action(action)
         if self._done:
-            raise RuntimeError(
-                "SearchEnv.step() called after the episode ended (or before reset()); call reset()."
-            )
+            raise RuntimeError("SearchEnv.step() called after the episode ended (or before reset()); call reset().")
         t = self.tables
         k = self._image * NUM_ACTIONS + a
         legal = bool(t.legal[k])
@@ -216,9 +212,7 @@ class SearchEnv(gym.Env):
     # -- rendering ---------------------------------------------------------------------------------------
     def render(self):
         if self.render_mode is None:
-            gym.logger.warn(
-                "SearchEnv.render() without render_mode: create the env with render_mode='rgb_array'."
-            )
+            gym.logger.warn("SearchEnv.render() without render_mode: create the env with render_mode='rgb_array'.")
             return None
         if self._image < 0:
             raise RuntimeError("SearchEnv.render() before reset(); call reset() first.")

@@ -84,9 +84,7 @@ def synthetic_scan_features(
     has_box = crop_index >= 0
     objects = np.where(
         has_box[..., None],
-        np.concatenate(
-            [rng.random((n, NUM_INSTANCES, 2)), rng.random((n, NUM_INSTANCES, 2)) * [0.2, 1.0]], -1
-        ),
+        np.concatenate([rng.random((n, NUM_INSTANCES, 2)), rng.random((n, NUM_INSTANCES, 2)) * [0.2, 1.0]], -1),
         [-1.0, -1.0, -1.0, 0.0],
     )
     boxes = rng.random((n, NUM_INSTANCES, 4)) * [1920, 1080, 1920, 1080]

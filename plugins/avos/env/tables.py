@@ -16,7 +16,7 @@ import numpy as np
 from avos import AvosError
 from avos.dataset.instances import NUM_INSTANCES
 from avos.env.rules import NUM_ACTIONS, EnvConfig
-from avos.store import RERUN, FeatureStore, ScanFeatures, open_store
+from avos.store import RERUN, FeatureStore, ScanFeatures, check_settings, open_store
 
 
 @dataclass(eq=False)
@@ -76,9 +76,7 @@ class SearchTables:
 
     def __post_init__(self) -> None:
         self.flat_image_names = [name for names in self.image_names for name in names]  # by global index
-        self._name_index = [
-            {n.removesuffix(".jpg"): i for i, n in enumerate(names)} for names in self.image_names
-        ]
+        self._name_index = [{n.removesuffix(".jpg"): i for i, n in enumerate(names)} for names in self.image_names]
 
     @property
     def embedding_dim(self) -> int:
@@ -112,9 +110,7 @@ class SearchTables:
     def present_rows(self, scan_index: int) -> np.ndarray:
         """Class rows (instance id - 1) whose group is in view somewhere in the scan."""
         lo, hi = self.offsets[scan_index], self.offsets[scan_index + 1]
-        return np.flatnonzero(
-            self.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES).any(0)
-        )
+        return np.flatnonzero(self.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES).any(0))
 
     def shortest_path(self, start: int, row: int) -> int:
         """Fewest actions from global image ``start`` to declaring class ``row`` correctly, -1 if none."""
@@ -145,18 +141,23 @@ def distances_to_declarable(moves: np.ndarray, declarable: np.ndarray) -> np.nda
 
 
 def open_for_env(store, config: EnvConfig) -> FeatureStore:
-    """A store given as a path or an opened store, checked against the env's expected settings."""
+    """A store given as a path or an opened store, its ``store.json`` checked against the env's settings."""
     if isinstance(store, (str, Path)):
         store = open_store(store)
-    where = Path(store.path) / "store.json"
-    for key in ("proposals", "embedding_model"):
-        want = getattr(config, key)
-        if want is not None and store.info.get(key) != want:
+    for key, want in expected_settings(config).items():
+        have = store.info.get(key, store.info.get("settings", {}).get(key))
+        if have != want:
             raise AvosError(
-                f"{where}: the store was built with {key}={store.info.get(key)!r} but the environment "
-                f"expects {want!r}; {RERUN} with {key}={want!r} or change the env setting."
+                f"{Path(store.path) / 'store.json'}: the store was built with {key}={have!r} but the "
+                f"environment expects {want!r}; {RERUN} with {key}={want!r} or change the env setting."
             )
     return store
+
+
+def expected_settings(config: EnvConfig) -> dict:
+    """The store settings an env config asks for (those it leaves unset are not compared)."""
+    wanted = {"proposals": config.proposals, "embedding_model": config.embedding_model}
+    return {key: value for key, value in wanted.items() if value is not None}
 
 
 def load_tables(store, scans: list[str], config: EnvConfig) -> SearchTables:
@@ -179,6 +180,8 @@ def load_tables(store, scans: list[str], config: EnvConfig) -> SearchTables:
         if scan not in available:
             raise AvosError(f"{store.path}: no features for scan {scan!r}; {RERUN} for it.")
     features = [store.scan(scan, verify=config.verify_checksums) for scan in scans]
+    for f in features:  # every scan's manifest too, since scans are built (and rebuilt) one by one
+        check_settings(f.manifest, expected_settings(config), f.path / "manifest.json")
     return tables_from_features(features, store.info, Path(store.path))
 
 
@@ -240,9 +243,7 @@ def tables_from_features(features: list[ScanFeatures], store_info: dict, store_p
         allowed=legal_all.astype(np.float32),
         objects=objects,
         view=np.ascontiguousarray(np.concatenate([f.view for f in features]), dtype=np.float16),
-        crops=np.concatenate(
-            [np.zeros((1, dim), np.float16)] + [np.asarray(f.crops, np.float16) for f in features]
-        ),
+        crops=np.concatenate([np.zeros((1, dim), np.float16)] + [np.asarray(f.crops, np.float16) for f in features]),
         crop_row=np.concatenate(crop_row).reshape(-1),
         declarable=np.concatenate([f.declarable for f in features]).astype(bool).reshape(-1),
         in_view=np.concatenate([f.in_view for f in features]).astype(bool).reshape(-1),

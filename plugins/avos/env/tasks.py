@@ -33,9 +33,7 @@ def check_objects(objects: Sequence[str]) -> list[str]:
     """The object names, each checked against the 33 instance names."""
     for name in objects:
         if name not in INSTANCE_IDS:
-            raise AvosError(
-                f"unknown object {name!r}: use one of the 33 instance names, e.g. {INSTANCE_NAMES[0]}."
-            )
+            raise AvosError(f"unknown object {name!r}: use one of the 33 instance names, e.g. {INSTANCE_NAMES[0]}.")
     return list(objects)
 
 

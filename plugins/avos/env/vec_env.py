@@ -77,7 +77,7 @@ class SearchVecEnv(VecEnv):
         self.tables = t = open_tables(store, self.config, split, self.tasks)
         if self.tasks is not None:
             if n_envs > len(self.tasks):
-                raise ValueError(f"{len(self.tasks)} tasks cannot fill {n_envs} episode slots; use fewer slots.")
+                raise ValueError(f"{len(self.tasks)} tasks cannot fill {n_envs} episode slots; use fewer.")
             self._task_starts, self._task_rows = resolve_tasks(t, self.tasks)
             self._task_round = np.zeros(n_envs, dtype=np.int64)
             self._tasks_per_slot = np.array([len(self.tasks[i::n_envs]) for i in range(n_envs)])
@@ -136,7 +136,7 @@ class SearchVecEnv(VecEnv):
         self._reset_options()
         self._start_episodes(self._all)
         self.reset_infos = self._infos(self._all)
-        return self._observe()
+        return self._output(self._observe())
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions).reshape(-1)
@@ -169,9 +169,14 @@ class SearchVecEnv(VecEnv):
                 info["TimeLimit.truncated"] = cut
         else:
             infos = [{} for _ in range(self.num_envs)]
+        obs = self._observe()  # the ended slots' rows are their terminal observations
         if dones.any():
-            self._finish_episodes(np.flatnonzero(dones), declare, success, truncated, infos)
-        return self._observe(), rewards, dones, infos
+            ended = np.flatnonzero(dones)
+            final = {key: obs[key][ended] for key in OBS_KEYS}
+            self._finish_episodes(ended, declare, success, truncated, infos, final)
+            for key, rows in self._gather(ended).items():  # the new episodes' first observations
+                obs[key][ended] = rows
+        return self._output(obs), rewards, dones, infos
 
     def action_masks(self) -> np.ndarray:
         """Bool [n_envs, 7]: the actions whose move exists in each slot's current pose."""
@@ -187,17 +192,13 @@ class SearchVecEnv(VecEnv):
     def set_attr(self, attr_name: str, value, indices=None) -> None:
         """Set an env-wide attribute; only for all slots at once, since they share one env object."""
         if len(self._slots(indices)) != self.num_envs:
-            raise ValueError(
-                f"SearchVecEnv.set_attr({attr_name!r}) applies to all slots at once, not to some."
-            )
+            raise ValueError(f"SearchVecEnv.set_attr({attr_name!r}) applies to all slots at once, not to some.")
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
         """Per-slot results of ``action_masks`` (the one per-episode method, for maskable algorithms)."""
         if method_name != "action_masks":
-            raise AttributeError(
-                f"SearchVecEnv has no per-episode method {method_name!r}; it has action_masks."
-            )
+            raise AttributeError(f"SearchVecEnv has no per-episode method {method_name!r}; it has action_masks.")
         masks = self.action_masks()
         return [masks[i] for i in self._slots(indices)]
 
@@ -250,12 +251,13 @@ class SearchVecEnv(VecEnv):
                 torch.from_numpy(obs[key]).copy_(self._stage16)
             else:
                 torch.index_select(table, 0, index, out=torch.from_numpy(obs[key]))
-        if self.copy_obs:
-            return {key: value.copy() for key, value in obs.items()}
         return obs
 
+    def _output(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {key: value.copy() for key, value in obs.items()} if self.copy_obs else obs
+
     def _gather(self, slots: np.ndarray) -> dict[str, np.ndarray]:
-        """Fresh observation arrays of ``slots`` (for terminal observations)."""
+        """Fresh observation arrays of ``slots``."""
         t = self.tables
         image, rows = self._image[slots], self._row[slots]
         objects = t.objects[image]
@@ -301,10 +303,9 @@ class SearchVecEnv(VecEnv):
             )
         ]
 
-    def _finish_episodes(self, ended, declare, success, truncated, infos: list[dict]) -> None:
+    def _finish_episodes(self, ended, declare, success, truncated, infos: list[dict], final: dict) -> None:
         """Complete the ended slots' infos (final info, terminal observation), then start new episodes."""
         slots = ended.tolist()
-        final = self._gather(ended)
         objects, view, crop, allowed = (final[key] for key in OBS_KEYS)
         boxes = self.tables.top_boxes[self._image[ended], self._row[ended]]
         finals = [infos[i] for i in slots] if self.step_info else self._infos(ended)

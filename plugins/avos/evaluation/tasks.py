@@ -1,4 +1,7 @@
-"""Task lists: the reference code's 3-column CSV ``scene,object,start_image``, no header, one task a row."""
+"""Task lists: the reference code's 3-column CSV ``scene,object,start_image``, no header, one task a row.
+
+:func:`make_tasks` draws the fixed lists of the evaluation protocols (SPEC §5).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +11,12 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS
-from avos.env.tasks import Task
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES
+from avos.env.tables import SearchTables
+from avos.env.tasks import Task, check_objects
 from avos.fileio import write_text_atomic
 
 
@@ -36,9 +42,7 @@ def read_tasks(path: str | os.PathLike) -> list[Task]:
                 )
             scan, target, start = fields
             if target not in INSTANCE_IDS:
-                raise AvosError(
-                    f"{path}, row {row_no}: unknown object {target!r}; use one of the 33 instance names."
-                )
+                raise AvosError(f"{path}, row {row_no}: unknown object {target!r}; use one of the 33 instance names.")
             tasks.append(Task(scan, target, start))
     if not tasks:
         raise AvosError(f"{path}: the task list has no rows; give at least one scene,object,start_image row.")
@@ -52,3 +56,45 @@ def write_tasks(path: str | os.PathLike, tasks: Sequence[Task]) -> None:
     for task in tasks:
         writer.writerow([task.scan, task.target, task.start])
     write_text_atomic(path, out.getvalue())
+
+
+def make_tasks(
+    tables: SearchTables,
+    scans: Sequence[str],
+    objects: Sequence[str],
+    starts_per_pair: int,
+    seed: int,
+    target_in_view: bool = False,
+) -> list[Task]:
+    """A fixed task list: ``starts_per_pair`` random start images per (scan, object present in it).
+
+    Parameters
+    ----------
+    tables
+        The loaded store (its ``in_view`` decides which objects a scan holds and which images show them).
+    scans, objects
+        Scan names (loaded in ``tables``) and instance names, in the order the tasks are listed.
+    starts_per_pair
+        Start images per pair: 100 for the search protocol, 50 for approaching (SPEC §5); drawn without
+        replacement while the scan has enough candidate images.
+    seed
+        Fixes the draw.
+    target_in_view
+        Draw only start images that show a ground-truth box of the object's group (approaching tasks).
+    """
+    rng = np.random.default_rng(seed)
+    rows = [INSTANCE_IDS[name] - 1 for name in check_objects(objects)]
+    tasks = []
+    for scan in scans:
+        s = tables.scan_index(scan)
+        lo, hi = int(tables.offsets[s]), int(tables.offsets[s + 1])
+        in_view = tables.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES)
+        names = tables.image_names[s]
+        for name, row in zip(objects, rows, strict=True):
+            if not in_view[:, row].any():
+                continue
+            candidates = np.flatnonzero(in_view[:, row]) if target_in_view else np.arange(hi - lo)
+            replace = len(candidates) < starts_per_pair
+            for i in rng.choice(candidates, starts_per_pair, replace=replace):
+                tasks.append(Task(scan, name, names[i]))
+    return tasks

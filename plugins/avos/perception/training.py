@@ -73,8 +73,11 @@ def cut_out(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     else:
         rgb = image
         border = np.concatenate([image[0], image[-1], image[:, 0], image[:, -1]]).astype(np.float32)
-        distance = np.abs(image.astype(np.float32) - np.median(border, axis=0)).sum(axis=2)
-        mask = cv2.morphologyEx((distance > 30).astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        colour = np.median(border, axis=0)
+        spread = np.median(np.abs(border - colour).sum(axis=1))  # 0 for a rendered, noise-free background
+        distance = np.abs(image.astype(np.float32) - colour).sum(axis=2)
+        mask = (distance > 4 + 3 * spread).astype(np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         mask = mask.astype(np.float32)
     ys, xs = np.nonzero(mask > 0.5)
     if len(ys) == 0:

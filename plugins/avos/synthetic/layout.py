@@ -126,16 +126,22 @@ class Arrangement:
     rugs: list[tuple[Rect, int]]
 
 
-# Apartment shapes per difficulty: (rooms, width range, depth range), metres.
+# Apartment shapes per difficulty: (rooms, width range, depth range, door width range), metres.
 SHAPES = {
-    "simple": (1, (3.2, 4.2), (3.4, 4.6)),
-    "medium": (1, (4.6, 6.0), (4.6, 6.0)),
-    "hard": (3, (7.5, 9.5), (5.5, 7.5)),
+    "simple": (1, (3.2, 4.2), (3.4, 4.6), DOOR_WIDTH),
+    "medium": (1, (4.6, 6.0), (4.6, 6.0), DOOR_WIDTH),
+    "hard": (3, (7.5, 9.5), (5.5, 7.5), (1.2, 1.8)),
 }
 
 
 def _split(
-    rect: Rect, n: int, rng: np.random.Generator, walls: list[Wall], doors: list[Rect], rooms: list[Rect]
+    rect: Rect,
+    n: int,
+    rng: np.random.Generator,
+    walls: list[Wall],
+    doors: list[Rect],
+    rooms: list[Rect],
+    door_width: tuple[float, float] = DOOR_WIDTH,
 ):
     """Binary space partition of ``rect`` into ``n`` rooms; each split wall gets one door."""
     if n == 1:
@@ -152,7 +158,7 @@ def _split(
     else:
         a, b = Rect(rect.x0, rect.z0, rect.x1, cut), Rect(rect.x0, cut, rect.x1, rect.z1)
         span = (rect.x0, rect.x1)
-    width = rng.uniform(*DOOR_WIDTH)
+    width = min(rng.uniform(*door_width), span[1] - span[0] - 1.2)
     lo = rng.uniform(span[0] + 0.5, span[1] - 0.5 - width)
     hi = lo + width
     t = WALL_THICKNESS
@@ -162,24 +168,23 @@ def _split(
     else:
         walls += [Wall(span[0], cut, lo, cut), Wall(hi, cut, span[1], cut)]
         doors.append(Rect(lo, cut - t, hi, cut + t))
-    _split(a, n_left, rng, walls, doors, rooms)
-    _split(b, n - n_left, rng, walls, doors, rooms)
+    _split(a, n_left, rng, walls, doors, rooms, door_width)
+    _split(b, n - n_left, rng, walls, doors, rooms, door_width)
 
 
 def make_apartment(difficulty: str, rng: np.random.Generator, scale: float = 1.0) -> Apartment:
     """A new apartment of ``difficulty`` simple | medium | hard (``scale`` shrinks it, for tiny worlds)."""
-    n, wr, dr = SHAPES[difficulty]
+    n, wr, dr, door_width = SHAPES[difficulty]
     w, d = rng.uniform(*wr) * scale, rng.uniform(*dr) * scale
     if difficulty == "medium" and rng.random() < 0.4:
         n, w = 2, w + rng.uniform(2.4, 3.0) * scale  # a small extra room beside the large one
-    if difficulty == "hard":
-        n = int(rng.integers(3, 5))
-        w *= 1.0 + 0.12 * (n - 3)
+    if difficulty == "hard" and rng.random() < 0.25:
+        n, w = 4, w * 1.12
     bounds = Rect(0.0, 0.0, w, d)
     walls = [Wall(0, 0, w, 0), Wall(w, 0, w, d), Wall(w, d, 0, d), Wall(0, d, 0, 0)]
     doors: list[Rect] = []
     rooms: list[Rect] = []
-    _split(bounds, n, rng, walls, doors, rooms)
+    _split(bounds, n, rng, walls, doors, rooms, door_width)
     return Apartment(difficulty, rooms, walls, doors, bounds)
 
 
@@ -294,7 +299,7 @@ def place_things(
     placed: list[tuple[float, float, float, float]] = []  # x, z, height, radius
 
     def put(radius: float, on_floor: bool) -> tuple[float, float, float] | None:
-        for _ in range(40):
+        for _ in range(200 if on_floor else 40):
             if on_floor or not surfaces:
                 room = apartment.rooms[rng.integers(len(apartment.rooms))]
                 x, z, h = (
@@ -322,7 +327,7 @@ def place_things(
 
     objects = []
     for inst in instances:
-        spot = put(footprints[inst], on_floor=rng.random() < 0.05)
+        spot = put(footprints[inst], on_floor=rng.random() < 0.05) or put(footprints[inst], on_floor=True)
         if spot:
             objects.append(Placement(*spot, yaw=rng.uniform(0, 2 * np.pi), instance=inst))
     clutter = []

@@ -1,0 +1,143 @@
+"""The synthetic world: determinism, atomic scans, AVD structure, the CLI."""
+
+import hashlib
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from avos.dataset import load_scan
+from avos.dataset.instances import TEST_OBJECTS, group_of, scan_name_of_image
+from avos.synthetic import appearance
+from avos.synthetic.scan import ScanSpec, generate_scan
+from avos.synthetic.world import PRESETS, world_specs
+from avos_cli.main import app
+
+MINI = ScanSpec(home=101, arrangement=1, difficulty="simple", seed=3, width=64, height=36, scale=0.6, spacing=0.6)
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_same_seed_gives_byte_identical_scans(tmp_path):
+    generate_scan(MINI, tmp_path / "a")
+    generate_scan(MINI, tmp_path / "b")
+    a, b = _digest(tmp_path / "a"), _digest(tmp_path / "b")
+    assert a == b
+    assert any(k.endswith("image_structs.mat") for k in a) and any(k.endswith(".jpg") for k in a)
+    other = ScanSpec(**{**MINI.__dict__, "seed": 4})
+    generate_scan(other, tmp_path / "c")
+    assert _digest(tmp_path / "c") != a
+
+
+def test_interrupted_scan_leaves_nothing_that_looks_complete(tmp_path, monkeypatch):
+    import avos.synthetic.scan as scan_module
+
+    calls = {"n": 0}
+    real = scan_module.cv2.imwrite
+
+    def failing_imwrite(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] > 20:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(scan_module.cv2, "imwrite", failing_imwrite)
+    with pytest.raises(KeyboardInterrupt):
+        generate_scan(MINI, tmp_path)
+    assert not (tmp_path / MINI.name).exists()
+    assert [p.name for p in tmp_path.iterdir()] == []  # no temporary folder left either
+
+
+def test_generated_scan_has_avd_structure(tmp_path):
+    summary = generate_scan(MINI, tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scan = load_scan(tmp_path / MINI.name)
+    assert len(scan) == summary["images"] == summary["positions"] * 12
+    assert all(scan_name_of_image(n) == MINI.name for n in scan.image_names)
+    moves = scan.moves
+    for start in range(len(scan)):  # twelve rotate_cw return to the start, and never earlier
+        i = start
+        for step in range(12):
+            i = moves[i, 5]
+            assert (i == start) == (step == 11)
+        assert moves[moves[start, 5], 4] == start  # ccw undoes cw
+    # left and right are sideways: perpendicular to the heading, same heading after the move
+    for col, sign in ((2, -1), (3, 1)):
+        for i in np.flatnonzero(moves[:, col] >= 0):
+            j = moves[i, col]
+            d = (scan.positions[j] - scan.positions[i])[[0, 2]]
+            h = scan.headings[i]
+            right = np.array([-np.sin(h), np.cos(h)])
+            assert sign * d @ right > 0.8 * np.linalg.norm(d)
+            assert np.isclose(scan.headings[j], h)
+    # every test object is placed, and boxes lie inside the image
+    layout = json.loads((tmp_path / MINI.name / "synthetic_layout.json").read_text())
+    placed = {o["instance"] for o in layout["arrangement"]["objects"]}
+    assert {appearance.INSTANCE_NAMES.index(n) + 1 for n in TEST_OBJECTS} <= placed
+    assert 10 <= len(placed) <= 18
+    for b in scan.boxes:
+        assert ((b[:, 0] >= 0) & (b[:, 2] <= MINI.width) & (b[:, 1] >= 0) & (b[:, 3] <= MINI.height)).all()
+
+
+def test_lookalike_group_members_share_a_design():
+    soap = [appearance.product_design(i) for i in sorted(group_of(22))]
+    assert len({d.shape for d in soap}) == 1 and len({d.size for d in soap}) == 1
+    assert len({d.base for d in soap}) == 3  # told apart by colour only
+    labels = [appearance.label_texture(appearance.product_design(i)).astype(float) for i in (28, 29, 5)]
+    same_group = np.abs(labels[0] - labels[1]).mean()
+    other = np.abs(labels[0] - labels[2]).mean()
+    assert same_group < other / 2
+
+
+def test_paper_preset_mirrors_the_papers_split():
+    specs = world_specs(PRESETS["paper"], seed=0)
+    train = list(specs["train"].values())
+    assert [s.difficulty for s in train].count("simple") == 2
+    assert [s.difficulty for s in train].count("medium") == 5
+    assert [s.difficulty for s in train].count("hard") == 5
+    arrangement = list(specs["test_arrangement"].values())
+    assert sorted(s.difficulty for s in arrangement) == ["hard", "medium", "simple"]
+    train_homes = {s.home for s in train}
+    assert all(s.arrangement == 2 and s.home in train_homes for s in arrangement)
+    apartment = list(specs["test_apartment"].values())
+    assert sorted(s.difficulty for s in apartment) == ["hard", "simple"]
+    assert not {s.home for s in apartment} & train_homes
+
+
+def test_cli_world_and_stats(tiny_world_path, tmp_path):
+    world = json.loads((tiny_world_path / "world.json").read_text())
+    assert world["preset"] == "tiny" and world["width"] == 96
+    splits = json.loads((tiny_world_path / "splits.json").read_text())
+    assert set(splits) == {"train", "test_arrangement", "test_apartment"}
+    assert len(list((tiny_world_path / "products" / "red_cup").glob("*.png"))) == 24
+    runner = CliRunner()
+    # running again keeps the scans (resume) and refuses another world in the same folder
+    before = _digest(tiny_world_path / "Home_101_1")
+    again = ["make-world", "--preset", "tiny", "--out", str(tiny_world_path), "--width", "96", "--height", "54"]
+    assert runner.invoke(app, again).exit_code == 0
+    assert _digest(tiny_world_path / "Home_101_1") == before
+    other = runner.invoke(app, ["make-world", "--preset", "small", "--out", str(tiny_world_path)])
+    assert other.exit_code == 2 and "holds another world" in other.output
+    result = runner.invoke(app, ["world-stats", str(tiny_world_path), "--out", str(tmp_path), "--tasks", "30"])
+    assert result.exit_code == 0, result.output
+    stats = json.loads((tmp_path / "stats.json").read_text())
+    assert {r["scan"] for r in stats["scans"]} == set(json.loads(json.dumps(sum((list(v) for v in splits.values()), []))))
+    for r in stats["scans"]:
+        assert 0 <= r["turn_360"] <= r["random_walk_125"] <= 1
+    assert (tmp_path / "contact_sheet.png").stat().st_size > 1000
+    assert all((tmp_path / f"map_{s}.png").is_file() for s in (r["scan"] for r in stats["scans"]))
+
+
+def test_unknown_preset_is_refused(tmp_path):
+    result = CliRunner().invoke(app, ["make-world", "--preset", "huge", "--out", str(tmp_path / "w")])
+    assert result.exit_code == 2 and "unknown preset 'huge'" in result.output
