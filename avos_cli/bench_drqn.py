@@ -10,9 +10,7 @@ from avos_cli.console import console, progress
 
 def drqn_cartpole(
     steps: int = typer.Option(30_000, help="Environment steps each algorithm trains for."),
-    seed: list[int] = typer.Option(
-        [0], help="Seed (repeat the option for several); both algorithms get each."
-    ),
+    seed: list[int] = typer.Option([0], help="Seed (repeat the option for several); both algorithms get each."),
     eval_every: int = typer.Option(10_000, help="Evaluate every this many steps."),
     episodes: int = typer.Option(20, help="Greedy episodes per evaluation."),
 ) -> None:

@@ -22,8 +22,8 @@ def train_classifier(
         None, help="Product images <instance name>/*.png [default: WORLD/products]."
     ),
     seed: int = typer.Option(0, help="Seed of the augmentation, initialisation and batch order."),
-    samples: int = typer.Option(60000, help="Synthetic training crops per draw."),
-    epochs: int = typer.Option(12, help="Passes over the training crops."),
+    samples: int = typer.Option(30000, help="Synthetic training crops per draw."),
+    epochs: int = typer.Option(8, help="Passes over the training crops."),
     eval_images: int = typer.Option(400, help="Test-scan images per scan to measure accuracy on (0: all)."),
 ) -> None:
     """Train the instance classifier on product images only, then report top-1 on test-scan GT crops."""

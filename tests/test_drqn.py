@@ -107,20 +107,19 @@ def test_learns_the_known_q_values_of_the_two_step_problem():
     model = small_drqn(
         TwoStepEnv(),
         gamma=0.5,
-        learning_rate=3e-3,
+        learning_rate=5e-3,
         sampler="episode",
         batch_size=16,
         train_freq=2,
-        gradient_steps=2,
-        target_update_interval=20,
+        target_update_interval=10,
         exploration_initial_eps=1.0,
         exploration_final_eps=1.0,
     )
-    model.learn(1500)
+    model.learn(800)
     obs = th.tensor([[[1.0, 0.0]], [[0.0, 1.0]]])  # one sequence: s0 then s1
     with th.no_grad():
         q, _ = model.policy.q_net(obs)
-    np.testing.assert_allclose(q[:, 0].numpy(), TwoStepEnv.Q, atol=0.15)
+    np.testing.assert_allclose(q[:, 0].numpy(), TwoStepEnv.Q, atol=0.05)
 
 
 def test_burn_in_steps_do_not_enter_the_loss():
@@ -183,6 +182,9 @@ def test_save_load_round_trip_gives_identical_predictions(tmp_path):
         obs, *_ = env.step(int(action_a[0]))
         start = np.array([False])
     assert loaded.num_timesteps == model.num_timesteps and loaded._n_updates == model._n_updates
+    model.save_replay_buffer(tmp_path / "replay.pkl")
+    loaded.load_replay_buffer(tmp_path / "replay.pkl")
+    assert loaded.replay_buffer.sizes() == model.replay_buffer.sizes()
 
 
 def test_learn_with_reset_num_timesteps_false_continues_the_same_run():

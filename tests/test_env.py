@@ -322,3 +322,14 @@ def test_embedding_model_is_also_found_in_store_json_settings(tmp_path):
     SearchEnv(root, config=EnvConfig(embedding_model="test"))
     with pytest.raises(AvosError, match="store.json.*embedding_model='test'"):
         SearchEnv(root, config=EnvConfig(embedding_model="other"))
+
+
+def test_pointers_outside_the_scan_are_refused(tmp_path):
+    for name, bad in (("moves", 6), ("crop_index", 6)):
+        arrays = scan_arrays()
+        arrays[name][0, 0] = bad
+        root = tmp_path / name
+        write_scan_features(root / SCAN, SCAN, NAMES, arrays, {"proposals": "gt"})
+        write_store_info(root, {"proposals": "gt", "splits": {"train": {SCAN: ""}}})
+        with pytest.raises(AvosError, match=f"{name}.npy points"):
+            SearchEnv(root)

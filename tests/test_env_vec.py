@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch
-from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
+from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task, load_tables
 from avos.env.synthetic import write_synthetic_store
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
@@ -133,6 +133,14 @@ def test_bad_actions_are_refused(store, actions):
     venv.reset()
     with pytest.raises(ValueError, match="action"):
         venv.step(actions)
+
+
+def test_loaded_tables_are_shared_between_envs(store):
+    tables = load_tables(store)
+    assert tables.scans == [*TRAIN, "Home_004_1"]
+    envs = [SearchEnv(tables), SearchVecEnv(tables, 2, seed=0), SearchEnv(tables, split="test")]
+    assert all(env.tables is tables for env in envs)
+    assert envs[2].reset(seed=0)[1]["scan"] == "Home_004_1"
 
 
 def test_sb3_algorithms_run_on_it(store):

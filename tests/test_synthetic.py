@@ -131,7 +131,9 @@ def test_cli_world_and_stats(tiny_world_path, tmp_path):
     result = runner.invoke(app, ["world-stats", str(tiny_world_path), "--out", str(tmp_path), "--tasks", "30"])
     assert result.exit_code == 0, result.output
     stats = json.loads((tmp_path / "stats.json").read_text())
-    assert {r["scan"] for r in stats["scans"]} == set(json.loads(json.dumps(sum((list(v) for v in splits.values()), []))))
+    assert {r["scan"] for r in stats["scans"]} == set(
+        json.loads(json.dumps(sum((list(v) for v in splits.values()), [])))
+    )
     for r in stats["scans"]:
         assert 0 <= r["turn_360"] <= r["random_walk_125"] <= 1
     assert (tmp_path / "contact_sheet.png").stat().st_size > 1000

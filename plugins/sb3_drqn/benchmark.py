@@ -51,10 +51,19 @@ def make_cartpole_no_velocity() -> gym.Env:
     return CartPoleNoVelocity(gym.make("CartPole-v1"))
 
 
-#: DRQN settings for this task (found on short runs; see the README's benchmark section).
+def linear(start: float) -> Callable[[float], float]:
+    """A schedule falling linearly from ``start`` to 0 over training (SB3 passes the progress remaining)."""
+
+    def schedule(progress_remaining: float) -> float:
+        return start * progress_remaining
+
+    return schedule
+
+
+#: DRQN settings for this task, found on short runs (30k–50k steps, seed 0).
 DRQN_CARTPOLE: dict[str, Any] = dict(
     n_envs=4,
-    learning_rate=1e-3,
+    learning_rate=linear(5e-4),
     batch_size=32,
     sampler="window",
     max_len=16,
@@ -62,7 +71,7 @@ DRQN_CARTPOLE: dict[str, Any] = dict(
     gamma=0.99,
     n_steps=3,
     train_freq=4,
-    tau=0.01,
+    tau=0.005,
     target_update_interval=1,
     buffer_size=2000,
     learning_starts=1000,
@@ -72,7 +81,8 @@ DRQN_CARTPOLE: dict[str, Any] = dict(
     policy_kwargs=dict(net_arch=dict(pre_lstm=[64], lstm_hidden=64, value=[64], advantage=[64])),
 )
 
-#: RecurrentPPO settings of the RL Baselines3 Zoo for CartPoleNoVel-v1 (without its VecNormalize).
+#: RecurrentPPO settings of the RL Baselines3 Zoo for CartPoleNoVel-v1 (its VecNormalize replaced by the
+#: fixed scaling of :class:`CartPoleNoVelocity`).
 RECURRENT_PPO_CARTPOLE: dict[str, Any] = dict(
     n_envs=8,
     n_steps=32,
@@ -81,8 +91,8 @@ RECURRENT_PPO_CARTPOLE: dict[str, Any] = dict(
     gamma=0.98,
     n_epochs=20,
     ent_coef=0.0,
-    learning_rate=lambda progress: 1e-3 * progress,
-    clip_range=lambda progress: 0.2 * progress,
+    learning_rate=linear(1e-3),
+    clip_range=linear(0.2),
     policy_kwargs=dict(
         ortho_init=False,
         activation_fn=nn.ReLU,
@@ -122,9 +132,7 @@ def make_model(algorithm: str, seed: int, overrides: dict[str, Any] | None = Non
 class _PeriodicEvaluation(BaseCallback):
     """Evaluate the greedy policy whenever training passes a multiple of ``every`` steps, and at the end."""
 
-    def __init__(
-        self, eval_env: VecEnv, every: int, episodes: int, on_eval: Callable[[int, float], None] | None
-    ):
+    def __init__(self, eval_env: VecEnv, every: int, episodes: int, on_eval: Callable[[int, float], None] | None):
         super().__init__()
         self.eval_env, self.every, self.episodes, self.on_eval = eval_env, every, episodes, on_eval
         self.curve: list[tuple[int, float]] = []
@@ -134,9 +142,7 @@ class _PeriodicEvaluation(BaseCallback):
 
     def _evaluate(self) -> None:
         start = time.perf_counter()
-        self.final = evaluate_policy(
-            self.model, self.eval_env, n_eval_episodes=self.episodes, deterministic=True
-        )
+        self.final = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.episodes, deterministic=True)
         self.seconds += time.perf_counter() - start
         self.curve.append((self.num_timesteps, float(self.final[0])))
         if self.on_eval is not None:

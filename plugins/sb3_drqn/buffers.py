@@ -131,9 +131,7 @@ class EpisodeReplayBuffer:
             raise ValueError(f"n_steps must be at least 1, not {n_steps}.")
         self.observation_space = observation_space
         self.action_space = action_space
-        self.keys = (
-            list(observation_space.spaces) if isinstance(observation_space, spaces.Dict) else [SINGLE_KEY]
-        )
+        self.keys = list(observation_space.spaces) if isinstance(observation_space, spaces.Dict) else [SINGLE_KEY]
         self.n_envs = n_envs
         self.capacity = capacity
         self.gamma = gamma
@@ -260,18 +258,14 @@ class EpisodeReplayBuffer:
             Where the tensors go.
         """
         if not self.ready():
-            raise RuntimeError(
-                f"The replay holds {self.sizes()} episodes; it needs {self.min_episodes} per memory."
-            )
+            raise RuntimeError(f"The replay holds {self.sizes()} episodes; it needs {self.min_episodes} per memory.")
         segments = self._segments(self._draw_episodes(batch_size), sampler, max_len, burn_in)
         # A sequence spans its replayed steps and the observations its last trained steps bootstrap from.
         spans = [min(end - 1 + self.n_steps, e.length) - first + 1 for e, first, _, end in segments]
         seq_len = max(spans)
         shape = (seq_len, len(segments))
         obs = {
-            key: np.zeros(
-                shape + segments[0][0].observations[key].shape[1:], segments[0][0].observations[key].dtype
-            )
+            key: np.zeros(shape + segments[0][0].observations[key].shape[1:], segments[0][0].observations[key].dtype)
             for key in self.keys
         }
         actions = np.zeros(shape, np.int64)

@@ -137,9 +137,7 @@ class DRQN(OffPolicyAlgorithm):
         if loss not in LOSSES:
             raise ValueError(f"loss={loss!r} is unknown; use one of {sorted(LOSSES)}.")
         if not isinstance(train_freq, int) or train_freq < 1:
-            raise ValueError(
-                f"train_freq must be a positive number of environment steps, not {train_freq!r}."
-            )
+            raise ValueError(f"train_freq must be a positive number of environment steps, not {train_freq!r}.")
         super().__init__(
             policy,
             env,
@@ -215,9 +213,7 @@ class DRQN(OffPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
         envs_reset = reset_num_timesteps or self._last_obs is None
-        result = super()._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
-        )
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if envs_reset or self._last_lstm_states is None:
             # Fresh episodes: nothing of the unfinished ones may be stored, and the LSTM starts from zero.
             self.replay_buffer.reset_in_progress()
@@ -343,9 +339,7 @@ class DRQN(OffPolicyAlgorithm):
         self._update_learning_rate(self.policy.optimizer)
         losses = []
         for _ in range(gradient_steps):
-            batch = self.replay_buffer.sample(
-                batch_size, self.sampler, self.max_len, self.burn_in, self.device
-            )
+            batch = self.replay_buffer.sample(batch_size, self.sampler, self.max_len, self.burn_in, self.device)
             loss = self.loss_of(batch)
             self.policy.optimizer.zero_grad()
             loss.backward()
@@ -375,9 +369,7 @@ class DRQN(OffPolicyAlgorithm):
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer"], []
 
-    def load_replay_buffer(
-        self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True
-    ) -> None:
+    def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """Load an episode replay saved by :meth:`save_replay_buffer` (unfinished episodes are dropped)."""
         buffer = load_from_pkl(path, self.verbose)
         if not isinstance(buffer, EpisodeReplayBuffer):

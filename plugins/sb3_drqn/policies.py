@@ -151,13 +151,9 @@ class RecurrentDuelingQNetwork(nn.Module):
         )
         for role, key in (("action_mask_key", action_mask_key), ("advantage_extra_key", advantage_extra_key)):
             if key is not None and (not isinstance(observation_space, spaces.Dict) or key not in subspaces):
-                raise ValueError(
-                    f"{role}={key!r} is not a key of the Dict observation space {observation_space}."
-                )
+                raise ValueError(f"{role}={key!r} is not a key of the Dict observation space {observation_space}.")
         if action_mask_key is not None and get_flattened_obs_dim(subspaces[action_mask_key]) != n_actions:
-            raise ValueError(
-                f"action_mask_key {action_mask_key!r} must hold one entry per action ({n_actions})."
-            )
+            raise ValueError(f"action_mask_key {action_mask_key!r} must hold one entry per action ({n_actions}).")
         self.input_keys = [key for key in subspaces if key not in (action_mask_key, advantage_extra_key)]
         if not self.input_keys:
             raise ValueError(f"The observation space {observation_space} leaves no key to feed the network.")
@@ -178,9 +174,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         self.value_mlp, value_dim = _mlp(latent_dim, list(arch["value"]), activation_fn)
         self.value_out = nn.Linear(value_dim, 1)
         self.advantage_mlp, adv_dim = _mlp(latent_dim, list(arch["advantage"]), activation_fn)
-        extra_dim = (
-            0 if advantage_extra_key is None else get_flattened_obs_dim(subspaces[advantage_extra_key])
-        )
+        extra_dim = 0 if advantage_extra_key is None else get_flattened_obs_dim(subspaces[advantage_extra_key])
         self.advantage_out = nn.Linear(adv_dim + extra_dim, n_actions)
 
     @property
@@ -304,14 +298,10 @@ class RecurrentDuelingQPolicy(BasePolicy):
             normalize_images=normalize_images,
         )
         self.q_net = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs)
-        self.q_net_target = RecurrentDuelingQNetwork(
-            observation_space, int(action_space.n), **self.net_kwargs
-        )
+        self.q_net_target = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.eval()  # set_training_mode() never switches it: no noise or dropout in targets
-        self.optimizer = self.optimizer_class(
-            self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
-        )
+        self.optimizer = self.optimizer_class(self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 
     @property
     def lstm_hidden_state_shape(self) -> tuple[int, int, int]:
@@ -321,14 +311,13 @@ class RecurrentDuelingQPolicy(BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(
-            self.net_kwargs, optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs
-        )
+        data.update(self.net_kwargs, optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs)
         return data
 
     def set_training_mode(self, mode: bool) -> None:
         """Train mode (noise and dropout on) for the online network only."""
-        self.q_net.train(mode)
+        if self.q_net.training != mode:  # Module.train() walks every submodule: skip it when nothing changes
+            self.q_net.train(mode)
         self.training = mode
 
     def step(

@@ -93,18 +93,20 @@ class Renderer:
             panel = np.full((IMAGE_SIZE[1], IMAGE_SIZE[0], 3), GREY, np.uint8)
             _centred_text(panel, f"no image: {self._world_error or 'not on disk'}"[:70])
             return panel
-        rgb = np.ascontiguousarray(rgb)
-        scale = max(1, rgb.shape[1] // IMAGE_SIZE[0])
-        boxes = self.tables.top_boxes[image]
+        height, width = rgb.shape[:2]
+        shrink = width >= IMAGE_SIZE[0]
+        panel = cv2.resize(rgb, IMAGE_SIZE, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_NEAREST)
+        # boxes are in the image's pixels: draw them at panel scale, so lines and text stay readable
+        boxes = self.tables.top_boxes[image] * np.array([IMAGE_SIZE[0] / width, IMAGE_SIZE[1] / height] * 2)
         for cls, box in enumerate(boxes):
             if box[0] >= 0 and cls != row:
-                cv2.rectangle(rgb, _corner(box[:2]), _corner(box[2:]), RED, scale)
+                cv2.rectangle(panel, _corner(box[:2]), _corner(box[2:]), RED, 1)
         if boxes[row, 0] >= 0:
-            cv2.rectangle(rgb, _corner(boxes[row, :2]), _corner(boxes[row, 2:]), GREEN, 3 * scale)
+            cv2.rectangle(panel, _corner(boxes[row, :2]), _corner(boxes[row, 2:]), GREEN, 3)
             label = "declared" if declared else INSTANCE_NAMES[row]
-            origin = (int(boxes[row, 0]), max(int(boxes[row, 1]) - 8 * scale, 20 * scale))
-            cv2.putText(rgb, label, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale, GREEN, 2 * scale, cv2.LINE_AA)
-        return cv2.resize(rgb, IMAGE_SIZE, interpolation=cv2.INTER_AREA)
+            origin = (int(boxes[row, 0]), max(int(boxes[row, 1]) - 6, 16))
+            cv2.putText(panel, label, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.6, GREEN, 2, cv2.LINE_AA)
+        return panel
 
     def _scan_image(self, image: int) -> np.ndarray | None:
         world = self.world()

@@ -160,19 +160,32 @@ def expected_settings(config: EnvConfig) -> dict:
     return {key: value for key, value in wanted.items() if value is not None}
 
 
-def load_tables(store, scans: list[str], config: EnvConfig) -> SearchTables:
+def load_tables(store, scans: list[str] | None = None, config: EnvConfig | None = None) -> SearchTables:
     """Load ``scans`` of a store (a path, an opened store, or already loaded tables) as :class:`SearchTables`.
+
+    Load once and pass the tables as the ``store`` of several environments to share them.
+
+    Parameters
+    ----------
+    store
+        A store folder, an opened :class:`~avos.store.FeatureStore`, or tables (checked and returned).
+    scans
+        The scans to load; ``None``: every scan of the store.
+    config
+        The env settings the store must match, and whether to verify checksums (default: ``EnvConfig()``).
 
     Raises
     ------
     AvosError
         If the store's settings differ from ``config``, a scan is missing, or the scans disagree in shape.
     """
+    config = config or EnvConfig()
     if isinstance(store, SearchTables):
-        for scan in scans:
+        for scan in scans or ():
             store.scan_index(scan)
         return store
     store = open_for_env(store, config)
+    scans = store.scan_names() if scans is None else scans
     if not scans:
         raise AvosError(f"{store.path}: no scans to search in; check the split or the task list.")
     available = set(store.scan_names())
@@ -224,6 +237,8 @@ def tables_from_features(features: list[ScanFeatures], store_info: dict, store_p
         next_pose.append(targets + offsets[s])
         legal.append(exists)
         index = np.asarray(f.crop_index, dtype=np.int64)
+        if index.max(initial=-1) >= len(f.crops):
+            raise AvosError(f"{f.path}: crop_index.npy points past the scan's {len(f.crops)} crops; {RERUN}.")
         crop_row.append(np.where(index >= 0, index + crop_offsets[s], 0))
         distance = distances_to_declarable(targets[:, 1:], np.asarray(f.declarable, dtype=bool))
         shortest.append(np.where(distance >= 0, distance + 1, -1))

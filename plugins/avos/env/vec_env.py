@@ -37,7 +37,8 @@ class SearchVecEnv(VecEnv):
     episode's slot restarts at once: the step returns the new episode's first observation and puts the last
     one in ``infos[i]["terminal_observation"]``, with the final ``SearchEnv`` info (``is_success``,
     ``shortest_path``, ...) and ``"TimeLimit.truncated"``. Other slots' infos are empty unless
-    ``step_info=True``, which fills every info as ``SearchEnv`` does (slower).
+    ``step_info=True``, which fills every info as ``SearchEnv`` does (slower) and keeps ``reset_infos``
+    current at auto-resets too (otherwise they are set by ``reset()`` only).
 
     Observation arrays are preallocated buffers, alternating between two sets: the arrays a step returns stay
     valid through the next step and are overwritten by the one after. Copy what you keep longer, or pass
@@ -156,7 +157,8 @@ class SearchVecEnv(VecEnv):
         image = t.next_pose[k]
         now = t.declarable[image * NUM_INSTANCES + self._row]
         declare = a == DECLARE
-        rewards = self._rewards[(declare << 3) | (t.legal[k] << 2) | (self._declarable << 1) | now]
+        legal = t.legal[k]
+        rewards = self._rewards[(declare << 3) | (legal << 2) | (self._declarable << 1) | now]
         success = declare & self._declarable
         self._image[:] = image
         self._declarable[:] = now
@@ -169,14 +171,17 @@ class SearchVecEnv(VecEnv):
                 info["TimeLimit.truncated"] = cut
         else:
             infos = [{} for _ in range(self.num_envs)]
-        obs = self._observe()  # the ended slots' rows are their terminal observations
         if dones.any():
             ended = np.flatnonzero(dones)
-            final = {key: obs[key][ended] for key in OBS_KEYS}
+            # a slot that did not move (declared, or bumped into a wall) still shows last step's observation
+            previous = self._buffers[self._which ^ 1]
+            final = {key: previous[key][ended] for key in OBS_KEYS}
+            moved = np.flatnonzero(~declare[ended] & legal[ended])
+            if moved.size:
+                for key, rows in self._gather(ended[moved]).items():
+                    final[key][moved] = rows
             self._finish_episodes(ended, declare, success, truncated, infos, final)
-            for key, rows in self._gather(ended).items():  # the new episodes' first observations
-                obs[key][ended] = rows
-        return self._output(obs), rewards, dones, infos
+        return self._output(self._observe()), rewards, dones, infos
 
     def action_masks(self) -> np.ndarray:
         """Bool [n_envs, 7]: the actions whose move exists in each slot's current pose."""
@@ -306,20 +311,17 @@ class SearchVecEnv(VecEnv):
     def _finish_episodes(self, ended, declare, success, truncated, infos: list[dict], final: dict) -> None:
         """Complete the ended slots' infos (final info, terminal observation), then start new episodes."""
         slots = ended.tolist()
-        objects, view, crop, allowed = (final[key] for key in OBS_KEYS)
         boxes = self.tables.top_boxes[self._image[ended], self._row[ended]]
         finals = [infos[i] for i in slots] if self.step_info else self._infos(ended)
         flags = zip(declare[ended].tolist(), success[ended].tolist(), truncated[ended].tolist(), strict=True)
-        for j, (i, info, (declared, ok, cut)) in enumerate(zip(slots, finals, flags, strict=True)):
+        rows = zip(*(final[key] for key in OBS_KEYS), boxes, strict=True)  # iterating arrays gives row views
+        for i, info, (declared, ok, cut), (objects, view, crop, allowed, box) in zip(
+            slots, finals, flags, rows, strict=True
+        ):
             if declared:
-                info["declared_box"] = boxes[j]
+                info["declared_box"] = box
             info["is_success"] = ok
-            info["terminal_observation"] = {
-                "objects": objects[j],
-                "view": view[j],
-                "crop": crop[j],
-                "allowed": allowed[j],
-            }
+            info["terminal_observation"] = {"objects": objects, "view": view, "crop": crop, "allowed": allowed}
             info["TimeLimit.truncated"] = cut
             infos[i] = info
         self._start_episodes(ended)

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, group_matrix
+from avos.dataset.world import World
 from avos.env.tables import SearchTables
 from avos.env.tasks import Task, check_objects
 from avos.fileio import write_text_atomic
@@ -59,7 +60,7 @@ def write_tasks(path: str | os.PathLike, tasks: Sequence[Task]) -> None:
 
 
 def make_tasks(
-    tables: SearchTables,
+    tables: SearchTables | World,
     scans: Sequence[str],
     objects: Sequence[str],
     starts_per_pair: int,
@@ -71,7 +72,8 @@ def make_tasks(
     Parameters
     ----------
     tables
-        The loaded store (its ``in_view`` decides which objects a scan holds and which images show them).
+        The loaded store or an AVD world (its ``in_view``, or the world's ground-truth boxes, decides which
+        objects a scan holds and which images show them; both give the same list).
     scans, objects
         Scan names (loaded in ``tables``) and instance names, in the order the tasks are listed.
     starts_per_pair
@@ -86,15 +88,24 @@ def make_tasks(
     rows = [INSTANCE_IDS[name] - 1 for name in check_objects(objects)]
     tasks = []
     for scan in scans:
-        s = tables.scan_index(scan)
-        lo, hi = int(tables.offsets[s]), int(tables.offsets[s + 1])
-        in_view = tables.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES)
-        names = tables.image_names[s]
+        names, in_view = scan_in_view(tables, scan)
         for name, row in zip(objects, rows, strict=True):
             if not in_view[:, row].any():
                 continue
-            candidates = np.flatnonzero(in_view[:, row]) if target_in_view else np.arange(hi - lo)
+            candidates = np.flatnonzero(in_view[:, row]) if target_in_view else np.arange(len(names))
             replace = len(candidates) < starts_per_pair
             for i in rng.choice(candidates, starts_per_pair, replace=replace):
                 tasks.append(Task(scan, name, names[i]))
     return tasks
+
+
+def scan_in_view(source: SearchTables | World, scan: str) -> tuple[list[str], np.ndarray]:
+    """A scan's image names and bool [n, 33] "a ground-truth box of the class's group is in view" (SPEC §3),
+    from a loaded store or from an AVD world's boxes."""
+    if isinstance(source, World):
+        s = source.scan(scan)
+        members = group_matrix()[1:, :]  # [33, 34]: class row -> the ids that count as it
+        return list(s.image_names), (s.has_box.astype(np.int32) @ members.T.astype(np.int32)) > 0
+    s = source.scan_index(scan)
+    lo, hi = int(source.offsets[s]), int(source.offsets[s + 1])
+    return source.image_names[s], source.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES)

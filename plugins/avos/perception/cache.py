@@ -26,7 +26,7 @@ from avos.parallel import run_units
 from avos.perception.classifier import InstanceClassifier, load_classifier
 from avos.perception.embedding import EmbeddingModel, load_embedding_model
 from avos.perception.features import DECLARABLE_IOU, scan_checksum, scan_features
-from avos.perception.proposals import MAX_BOXES, METHODS, SEARCH_WIDTH, make_proposer
+from avos.perception.proposals import MAX_BOXES, METHODS, SEARCH_SCALE, SEARCH_WIDTH, make_proposer
 from avos.store import (
     check_settings,
     file_sha256,
@@ -57,9 +57,7 @@ def single_thread() -> None:
 
 
 @functools.lru_cache(maxsize=2)
-def _models(
-    classifier: str, embedding: str, weights: str | None
-) -> tuple[InstanceClassifier, EmbeddingModel]:
+def _models(classifier: str, embedding: str, weights: str | None) -> tuple[InstanceClassifier, EmbeddingModel]:
     return load_classifier(classifier), load_embedding_model(embedding, weights)
 
 
@@ -67,7 +65,7 @@ def job_settings(job: CacheJob, classifier_sha: str, embedder: EmbeddingModel) -
     """The settings every scan of the store shares (the manifest adds the scan's own checksum)."""
     settings = {"proposals": job.proposals}
     if job.proposals == "selective-search":
-        settings |= {"max_proposals": MAX_BOXES, "search_width": SEARCH_WIDTH}
+        settings |= {"max_proposals": MAX_BOXES, "search_scale": SEARCH_SCALE, "search_max_width": SEARCH_WIDTH}
     if job.proposals == "file":
         settings["proposals_file_sha256"] = file_sha256(Path(job.proposals_file))
     return settings | {

@@ -92,9 +92,7 @@ class InstanceClassifier:
         out = np.zeros((len(crops), NUM_INSTANCES), np.float32)
         with torch.inference_mode():
             for start in range(0, len(crops), batch):
-                x = normalise_crops(crops[start : start + batch]).contiguous(
-                    memory_format=torch.channels_last
-                )
+                x = normalise_crops(crops[start : start + batch]).contiguous(memory_format=torch.channels_last)
                 logits = self._scorer(x)
                 out[start : start + batch] = torch.softmax(logits, dim=1)[:, 1:].numpy()
         return out
@@ -120,13 +118,9 @@ def load_classifier(path: str | Path) -> InstanceClassifier:
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:  # torch raises many types for a bad file; all mean the same to a user
-        raise AvosError(
-            f"{path}: not a readable classifier file; train one with `avos train-classifier`."
-        ) from None
+        raise AvosError(f"{path}: not a readable classifier file; train one with `avos train-classifier`.") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-        raise AvosError(
-            f"{path}: not an avos instance classifier ({FORMAT}); train one with `avos train-classifier`."
-        )
+        raise AvosError(f"{path}: not an avos instance classifier ({FORMAT}); train one with `avos train-classifier`.")
     net = InstanceNet(width=blob["meta"].get("width", 16))
     net.load_state_dict(blob["state_dict"])
     net.eval()

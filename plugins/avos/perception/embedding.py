@@ -155,8 +155,8 @@ def _efficientnet_lite0() -> EmbeddingModel:
         name="efficientnet-lite0",
         net=_fold_batch_norms(_PooledFeatures(trunk)),
         dim=1280,
-        view_size=(288, 160),
-        crop_size=64,
+        view_size=(224, 128),  # 16:9-ish; 13 ms on one core (a 64×64 crop: 2.8 ms, 56×56: 1.7 ms)
+        crop_size=56,
         mean=(127.0, 127.0, 127.0),
         std=(128.0, 128.0, 128.0),
         weights_sha256=file_sha256(weights),
@@ -180,9 +180,7 @@ def _inception_v3(weights: str | Path | None) -> EmbeddingModel:
     try:
         net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
     except (RuntimeError, KeyError, ValueError) as exc:
-        raise AvosError(
-            f"{weights}: not torchvision Inception-v3 weights ({exc.__class__.__name__})."
-        ) from None
+        raise AvosError(f"{weights}: not torchvision Inception-v3 weights ({exc.__class__.__name__}).") from None
     net.fc = nn.Identity()  # the 2048-d pooled features
     return EmbeddingModel(
         name="inception-v3",
@@ -196,9 +194,7 @@ def _inception_v3(weights: str | Path | None) -> EmbeddingModel:
     )
 
 
-def load_embedding_model(
-    name: str = "efficientnet-lite0", weights: str | Path | None = None
-) -> EmbeddingModel:
+def load_embedding_model(name: str = "efficientnet-lite0", weights: str | Path | None = None) -> EmbeddingModel:
     """Load an embedding CNN by name, from local files only.
 
     Parameters

@@ -26,7 +26,11 @@ from avos import AvosError
 
 METHODS = ("gt", "selective-search", "file")
 MAX_BOXES = 300
-SEARCH_WIDTH = 160  # selective search runs on a copy this wide: ~50 ms per image instead of seconds
+# Selective search runs on a copy at 5/12 of the image's width, at most 200 px wide: ~0.1 s per image instead
+# of seconds at full size. On the small synthetic world (480×270 → 200×112) it finds 15% of the ground-truth
+# boxes at IoU > 0.5, as the paper's RPN does on AVD; the tiny world's 256-px images are searched at 107 px.
+SEARCH_SCALE = 5 / 12
+SEARCH_WIDTH = 200
 
 # A proposer maps (image name, RGB image or None, GT boxes [k, 6]) to boxes [k, 4].
 Proposer = Callable[[str, "np.ndarray | None", np.ndarray], np.ndarray]
@@ -37,7 +41,7 @@ def gt_proposals(gt_boxes: np.ndarray) -> np.ndarray:
     return np.asarray(gt_boxes, dtype=np.float32).reshape(-1, 6)[:, :4].copy()
 
 
-def selective_search(rgb: np.ndarray, max_boxes: int = MAX_BOXES, width: int = SEARCH_WIDTH) -> np.ndarray:
+def selective_search(rgb: np.ndarray, max_boxes: int = MAX_BOXES, width: int | None = None) -> np.ndarray:
     """Class-agnostic proposals from OpenCV's selective search (fast mode) on a downscaled copy.
 
     OpenCV ranks its boxes with the C library's ``rand()``, so its order changes from call to call. The set
@@ -52,9 +56,10 @@ def selective_search(rgb: np.ndarray, max_boxes: int = MAX_BOXES, width: int = S
     max_boxes
         Keep at most this many boxes.
     width
-        Width of the copy the search runs on; boxes are scaled back to full size.
+        Width of the copy the search runs on (default :func:`search_width`); boxes are scaled back.
     """
     height_full, width_full = rgb.shape[:2]
+    width = width or search_width(width_full)
     scale = width_full / width
     height = max(1, round(height_full / scale))
     small = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
@@ -74,6 +79,11 @@ def selective_search(rgb: np.ndarray, max_boxes: int = MAX_BOXES, width: int = S
     return boxes
 
 
+def search_width(image_width: int) -> int:
+    """Width of the downscaled copy selective search runs on, for images ``image_width`` pixels wide."""
+    return min(SEARCH_WIDTH, round(image_width * SEARCH_SCALE))
+
+
 def load_proposal_file(path: str | Path) -> dict[str, np.ndarray]:
     """Read a proposals file (module docstring) into image name (without ``.jpg``) → float32 ``[k, 4]``."""
     path = Path(path)
@@ -86,9 +96,7 @@ def load_proposal_file(path: str | Path) -> dict[str, np.ndarray]:
         try:
             raw = json.loads(path.read_text())
         except json.JSONDecodeError:
-            raise AvosError(
-                f"{path}: not valid JSON; see the format in `avos cache-features --help`."
-            ) from None
+            raise AvosError(f"{path}: not valid JSON; see the format in `avos cache-features --help`.") from None
         if not isinstance(raw, dict):
             raise AvosError(f"{path}: expected an object keyed by image name, got {type(raw).__name__}.")
     else:
@@ -99,9 +107,7 @@ def load_proposal_file(path: str | Path) -> dict[str, np.ndarray]:
         if arr.size == 0:
             arr = arr.reshape(0, 4)
         if arr.ndim != 2 or arr.shape[1] not in (4, 5):
-            raise AvosError(
-                f"{path}: image {name!r} has boxes of shape {arr.shape}; expected [k, 4] or [k, 5]."
-            )
+            raise AvosError(f"{path}: image {name!r} has boxes of shape {arr.shape}; expected [k, 4] or [k, 5].")
         boxes[name.removesuffix(".jpg")] = arr[:, :4].copy()
     return boxes
 
@@ -123,9 +129,7 @@ def make_proposer(method: str, proposals_file: str | Path | None = None) -> Prop
     if method == "selective-search":
         return lambda name, rgb, gt: selective_search(rgb)
     if proposals_file is None:
-        raise AvosError(
-            "--proposals file needs --proposals-file PATH (a JSON or NPZ file of per-image boxes)."
-        )
+        raise AvosError("--proposals file needs --proposals-file PATH (a JSON or NPZ file of per-image boxes).")
     table = load_proposal_file(proposals_file)
 
     def from_file(name: str, rgb: np.ndarray | None, gt: np.ndarray) -> np.ndarray:

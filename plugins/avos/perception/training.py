@@ -51,9 +51,7 @@ def list_products(folder: str | Path) -> dict[int, list[Path]]:
     """Instance id → its product images, from ``folder/<instance name>/*.png``."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise AvosError(
-            f"{folder}: products folder not found; give the folder of <instance name>/*.png images."
-        )
+        raise AvosError(f"{folder}: products folder not found; give the folder of <instance name>/*.png images.")
     found = {}
     for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
         if sub.name not in INSTANCE_IDS:
@@ -118,9 +116,7 @@ def background_patches(
     candidates = [(s, i) for s in scans for i in range(len(world.scan(s)))]
     if not candidates:
         raise AvosError(f"{world.root}: no training scans to cut background patches from; check splits.json.")
-    picks = rng.choice(
-        len(candidates), size=min(len(candidates), images_per_scan * len(scans)), replace=False
-    )
+    picks = rng.choice(len(candidates), size=min(len(candidates), images_per_scan * len(scans)), replace=False)
     per_image = int(np.ceil(count / len(picks)))
     patches = []
     for k in picks:
@@ -164,9 +160,7 @@ def _shrink(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     side = int(rng.integers(10, 48))
     h, w = img.shape[:2]
     scale = side / max(h, w)
-    small = cv2.resize(
-        img, (max(2, round(w * scale)), max(2, round(h * scale))), interpolation=cv2.INTER_AREA
-    )
+    small = cv2.resize(img, (max(2, round(w * scale)), max(2, round(h * scale))), interpolation=cv2.INTER_AREA)
     return cv2.resize(small, (CROP_SIZE, CROP_SIZE), interpolation=cv2.INTER_LINEAR)
 
 
@@ -235,8 +229,8 @@ def train_classifier(
     world: World,
     out: str | Path,
     seed: int = 0,
-    samples: int = 60000,
-    epochs: int = 12,
+    samples: int = 30000,
+    epochs: int = 8,
     background_share: float = 0.25,
     width: int = 16,
     report: Callable[[str, int, int], None] | None = None,

@@ -1,0 +1,135 @@
+"""`avos make-tasks`, `avos eval` and `avos eval-subtasks`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from avos import AvosError
+from avos.baselines import BaselinesConfig
+from avos.config import load_config
+from avos.dataset import open_world
+from avos.dataset.instances import TEST_OBJECTS
+from avos.evaluation import make_tasks, read_tasks, write_tasks
+from avos.evaluation.runner import MethodFactory
+from avos.evaluation.search import evaluate_search
+from avos.evaluation.subtasks import KINDS, evaluate_subtask
+from rich.table import Table
+
+from avos_cli.console import console, progress
+
+TASK_KINDS = {"search": (100, False), "approach": (50, True)}  # starts per pair, target in view (SPEC §5)
+TEST_SPLITS = ("test_arrangement", "test_apartment")
+
+
+def make_tasks_command(
+    world: Path = typer.Option(..., "--world", help="The AVD-format world (real AVD or `avos make-world`)."),
+    kind: str = typer.Option("search", help="search (random starts) | approach (starts with the target in view)."),
+    per_pair: int = typer.Option(None, help="Starts per (test scan, test object in it); default 100 / 50."),
+    seed: int = typer.Option(0, help="Fixes the draw."),
+    out: Path = typer.Option(..., "--out", help="Task list to write (scene,object,start_image CSV)."),
+) -> None:
+    """Write a test task list: starts per (test scan, test object present in it)."""
+    if kind not in TASK_KINDS:
+        raise AvosError(f"--kind {kind!r}: use search or approach.")
+    default_per_pair, in_view = TASK_KINDS[kind]
+    w = open_world(world)
+    scans = [scan for split in TEST_SPLITS for scan in w.split(split)]
+    if not scans:
+        raise AvosError(f"{world}: no test scans in its splits; give a world with test_arrangement/test_apartment.")
+    tasks = make_tasks(w, scans, TEST_OBJECTS, per_pair or default_per_pair, seed, target_in_view=in_view)
+    write_tasks(out, tasks)
+    console.print(f"Wrote {len(tasks)} {kind} tasks over {len(scans)} test scans to [bold]{out}[/]")
+
+
+def _run_with_progress(label: str, fn, **kwargs) -> dict:
+    with progress() as bar:
+        task = bar.add_task(label, total=None, status="")
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total, status="episodes")
+
+        return fn(on_progress=update, **kwargs)
+
+
+def eval_command(
+    store: Path = typer.Option(..., "--store", help="Feature store (`avos cache-features` output)."),
+    tasks: Path = typer.Option(..., "--tasks", help="Task list (`avos make-tasks --kind search`)."),
+    method: list[str] = typer.Option(..., "--method", help="ours:RUN, random, random-threshold, bayesian, ..."),
+    out: Path = typer.Option(..., "--out", help="Output folder (episodes.csv, summary.json)."),
+    workers: int = typer.Option(2, help="Worker processes."),
+    repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),
+    seed: int = typer.Option(0, help="Fixes every episode's randomness."),
+    budget: int = typer.Option(125, help="Actions per episode."),
+    baselines_config: Path = typer.Option(None, help="YAML of the baselines' settings (threshold, aic_weights, ...)."),
+    set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set threshold=0.5."),
+) -> None:
+    """The search evaluation (Tables I and II): per-episode CSV and summary per method, scenario, difficulty."""
+    console.print(f"Evaluating {', '.join(method)} on [bold]{tasks}[/] into [bold]{out}[/]")
+    summary = _run_with_progress(
+        "search", evaluate_search, store=store, tasks=read_tasks(tasks), methods=method, out=out, seed=seed,
+        repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
+        factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)),
+    )  # fmt: skip
+    table = Table(title=f"search, {summary['proposals']} proposals")
+    for col in ("method", "group", "episodes", "success", "95% CI", "length", "SPL"):
+        table.add_column(col, justify="right")
+    for name, result in summary["methods"].items():
+        groups = [("all", result["all"])] + [
+            (f"{scenario}/{d}", r["all"])
+            for scenario, s in result["by"].items()
+            for d, r in [("all", s)] + list(s["by"].items())
+        ]
+        for group, r in groups:
+            lo, hi = r["success_rate_ci"]
+            table.add_row(name, group, str(r["episodes"]), _num(r["success_rate"]), f"{_num(lo)}–{_num(hi)}",
+                          _num(r["mean_success_length"], 1), _num(r["spl"]))  # fmt: skip
+    console.print(table)
+    console.print(f"Wrote {out / 'episodes.csv'} and {out / 'summary.json'}")
+
+
+def eval_subtasks_command(
+    kind: str = typer.Option(..., "--kind", help=" | ".join(KINDS)),
+    store: Path = typer.Option(..., "--store", help="Feature store (`avos cache-features` output)."),
+    tasks: Path = typer.Option(..., "--tasks", help="Task list: search tasks (exploration) or approach tasks."),
+    method: list[str] = typer.Option(..., "--method", help="ours:RUN, bayesian, rotating, forward, aic, ..."),
+    out: Path = typer.Option(..., "--out", help="Output folder (episodes.csv, summary.json, PNG plot)."),
+    workers: int = typer.Option(2, help="Worker processes."),
+    repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),
+    seed: int = typer.Option(0, help="Fixes every episode's randomness and the swapped targets."),
+    budget: int = typer.Option(125, help="Exploration: actions per episode."),
+    baselines_config: Path = typer.Option(None, help="YAML of the baselines' settings (threshold, aic_weights, ...)."),
+    set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set threshold=0.5."),
+) -> None:
+    """Subtask evaluations: exploration (Fig. 4, Table III), approaching (Fig. 5), termination (Table IV)."""
+    console.print(f"Subtask {kind}: {', '.join(method)} on [bold]{tasks}[/] into [bold]{out}[/]")
+    summary = _run_with_progress(
+        kind, evaluate_subtask, kind=kind, store=store, tasks=read_tasks(tasks), methods=method, out=out,
+        seed=seed, repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
+        factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)),
+    )  # fmt: skip
+    table = Table(title=f"{kind}, {summary['proposals']} proposals")
+    for col in ("method", "group", "episodes", "value", "95% CI"):
+        table.add_column(col, justify="right")
+    for name, result in summary["methods"].items():
+        for group, r in result.items():
+            if kind == "approaching":
+                if isinstance(r, dict) and r["mean_confidence"] is not None:
+                    curve = r["mean_confidence"]
+                    table.add_row(name, group, str(r["episodes"]), f"{curve[0]:.3f} → {curve[-1]:.3f}", "")
+                continue
+            lo, hi = r["ci"]
+            table.add_row(name, group, str(r["episodes"]), _num(r["success_rate"]), f"{_num(lo)}–{_num(hi)}")
+    console.print(table)
+    console.print(f"Wrote {out}/episodes.csv, summary.json" + ("" if kind == "termination" else " and a PNG plot"))
+
+
+def _num(x, digits: int = 3) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    """Add this group's commands to the app."""
+    app.command("make-tasks")(make_tasks_command)
+    app.command("eval")(eval_command)
+    app.command("eval-subtasks")(eval_subtasks_command)

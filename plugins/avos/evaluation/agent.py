@@ -1,0 +1,59 @@
+"""The trained agent as an evaluation policy: method ``ours:RUN`` (greedy DRQN, LSTM state kept per episode)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from avos import AvosError
+from avos.env import SearchTables
+from avos.env.rules import DECLARE
+
+
+class DrqnPolicy:
+    """Greedy actions of the DRQN saved in ``RUN/model.zip``, its LSTM state carried through the episode.
+
+    ``wants_to_declare`` feeds the observation through the network too (the state moves on) and is true
+    when the greedy action is ``declare``.
+
+    Parameters
+    ----------
+    run
+        The training run folder (holding ``model.zip`` and ``config.yaml``).
+    tables
+        The store the agent will see; its embedding width must match the model's.
+    """
+
+    def __init__(self, run: Path, tables: SearchTables):
+        from sb3_drqn import DRQN  # torch loads only when the agent is evaluated
+
+        path = Path(run) / "model.zip"
+        if not path.is_file():
+            raise AvosError(f"{path}: no trained model; give a run folder written by `avos train` (ours:RUN).")
+        self.name = f"ours:{run}"
+        self.model = DRQN.load(path, device="cpu")
+        space = self.model.observation_space
+        want = space["view"].shape[0]
+        if want != tables.embedding_dim:
+            raise AvosError(
+                f"{path}: the model reads embeddings of width {want}, the store {tables.store_path} has "
+                f"{tables.embedding_dim}; evaluate on a store built with the model's embedding model."
+            )
+        self._dtypes = {key: space[key].dtype for key in space.spaces}
+        self._state = None
+        self._start = True
+
+    def reset(self, info: dict, rng: np.random.Generator) -> None:
+        self._state, self._start = None, True
+
+    def act(self, obs: dict, info: dict) -> int:
+        batch = {key: np.asarray(value, dtype=self._dtypes[key])[None] for key, value in obs.items()}
+        action, self._state = self.model.predict(
+            batch, self._state, episode_start=np.array([self._start]), deterministic=True
+        )
+        self._start = False
+        return int(np.asarray(action).reshape(-1)[0])
+
+    def wants_to_declare(self, obs: dict, info: dict) -> bool:
+        return self.act(obs, info) == DECLARE

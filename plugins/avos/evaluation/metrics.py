@@ -1,0 +1,85 @@
+"""Search metrics over episodes: success rate, mean length of successful episodes, SPL, 95% intervals.
+
+An episode is a dict with at least ``success`` (bool), ``steps`` (actions taken) and ``shortest`` (fewest
+actions to a correct declaration, -1 when none is reachable). Rates get Wilson score intervals, means
+Student-t intervals; repeats of one task (random methods) count as separate episodes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Sequence
+
+import numpy as np
+from scipy import stats
+
+Z95 = 1.959963984540054  # two-sided 95% normal quantile
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a rate ``successes / n`` (``(nan, nan)`` when ``n`` is 0)."""
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mean_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
+    """Mean and Student-t interval of ``values``; NaN where undefined (no values, or one for the interval)."""
+    x = np.asarray(values, dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(x.mean())
+    if len(x) < 2:
+        return mean, math.nan, math.nan
+    half = float(stats.t.ppf(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    return mean, mean - half, mean + half
+
+
+def spl(success: bool, shortest: int, taken: int) -> float:
+    """Success weighted by path length: ``success · shortest / max(shortest, taken)`` (0 when unreachable)."""
+    if not success or shortest <= 0:
+        return 0.0
+    return shortest / max(shortest, taken)
+
+
+def _finite(x: float) -> float | None:
+    """JSON has no NaN: undefined figures are written as null."""
+    return None if math.isnan(x) else round(x, 6)
+
+
+def episode_summary(episodes: Sequence[dict]) -> dict:
+    """Success rate, mean successful length and SPL of ``episodes``, each with its 95% interval."""
+    n = len(episodes)
+    wins = [e for e in episodes if e["success"]]
+    rate_lo, rate_hi = wilson_interval(len(wins), n)
+    length, length_lo, length_hi = mean_interval([e["steps"] for e in wins])
+    spl_mean, spl_lo, spl_hi = mean_interval([spl(e["success"], e["shortest"], e["steps"]) for e in episodes])
+    return {
+        "episodes": n,
+        "successes": len(wins),
+        "success_rate": _finite(len(wins) / n if n else math.nan),
+        "success_rate_ci": [_finite(rate_lo), _finite(rate_hi)],
+        "mean_success_length": _finite(length),
+        "mean_success_length_ci": [_finite(length_lo), _finite(length_hi)],
+        "spl": _finite(spl_mean),
+        "spl_ci": [_finite(spl_lo), _finite(spl_hi)],
+    }
+
+
+def grouped(episodes: Iterable[dict], keys: Sequence[Callable[[dict], str]], summary=episode_summary) -> dict:
+    """``summary`` of all episodes under ``"all"``, and nested by each key in turn (``{value: {...}}``).
+
+    ``grouped(eps, [scenario, difficulty])`` gives ``{"all": ..., "by": {scenario: {"all": ..., "by":
+    {difficulty: {"all": ...}}}}}``.
+    """
+    episodes = list(episodes)
+    out = {"all": summary(episodes)}
+    if keys:
+        groups: dict[str, list[dict]] = {}
+        for e in episodes:
+            groups.setdefault(keys[0](e), []).append(e)
+        out["by"] = {value: grouped(members, keys[1:], summary) for value, members in sorted(groups.items())}
+    return out

@@ -1,0 +1,306 @@
+"""Episodes of any method over a fixed task list, in worker processes, reproducibly.
+
+Every episode's randomness comes from ``np.random.default_rng([seed, task index, repeat])``, handed to the
+policy's ``reset``; the environment itself is deterministic on a given task. Results are sorted by
+(method, task, repeat) before writing, so the same seed gives the same CSV whatever the number of workers.
+
+A method is a name: ``ours:RUN`` (the trained DRQN in run folder RUN, :mod:`avos.evaluation.agent`) or a
+baseline of :func:`avos.baselines.make_policy`. Methods whose moves are random run each task
+``repeats_random`` times.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avos import AvosError
+from avos.dataset.instances import INSTANCE_IDS
+from avos.env import EnvConfig, SearchEnv, SearchTables, Task, load_tables
+from avos.env.tasks import task_scans
+from avos.fileio import write_text_atomic
+from avos.parallel import run_units
+from avos.store import RERUN, open_store
+
+RANDOM_METHODS = ("random", "random-threshold", "random-unvisited")
+CONFIDENCE_STEPS = 10  # the target's top-box confidence is recorded at the start and after each of these
+CONFIDENCE_COLUMNS = tuple(f"conf_{t}" for t in range(CONFIDENCE_STEPS + 1))
+
+# (method name, the tables it runs on) -> a policy with reset / act / wants_to_declare
+PolicyFactory = Callable[[str, SearchTables], object]
+
+
+@dataclass(frozen=True)
+class MethodFactory:
+    """Builds the policy of a method name: ``ours:RUN`` or a baseline name; an unknown name lists the names.
+
+    ``baselines`` is the baselines' config (threshold, voxel size, AIC weights, ...); None: the defaults.
+    """
+
+    baselines: object | None = None
+
+    def __call__(self, name: str, tables: SearchTables):
+        if name.startswith("ours:"):
+            from avos.evaluation.agent import DrqnPolicy
+
+            return DrqnPolicy(Path(name.removeprefix("ours:")), tables)
+        from avos.baselines import make_policy
+
+        try:
+            return make_policy(name, policy_context(tables, self.baselines))
+        except AvosError as exc:
+            if not str(exc).startswith("unknown method"):
+                raise
+            raise AvosError(f"{str(exc).removesuffix('.')}, or ours:RUN for the agent trained in RUN.") from None
+
+
+make_method = MethodFactory()
+
+
+def factory_settings(factory) -> dict | None:
+    """The baselines' resolved config of a :class:`MethodFactory`, for the summary (None for others)."""
+    if not isinstance(factory, MethodFactory):
+        return None
+    from avos.baselines import BaselinesConfig
+
+    return (factory.baselines or BaselinesConfig()).model_dump(mode="json")
+
+
+def policy_context(tables: SearchTables, config=None):
+    """What baselines may need: the store, its world (from ``store.json``'s ``world``, when it exists)."""
+    from avos.baselines import BaselinesConfig, PolicyContext
+    from avos.dataset import open_world
+
+    world_path = tables.store_info.get("world")
+    world = open_world(world_path) if world_path and Path(world_path).is_dir() else None
+    return PolicyContext(store=open_store(tables.store_path), world=world, config=config or BaselinesConfig())
+
+
+def scan_groups(store_info: dict) -> dict[str, tuple[str, str]]:
+    """Scan → (scenario, difficulty) from the store's splits; test splits win over ``train``."""
+    groups: dict[str, tuple[str, str]] = {}
+    splits = store_info.get("splits", {})
+    for split in sorted(splits, key=lambda s: s == "train"):
+        for scan, difficulty in splits[split].items():
+            groups.setdefault(scan, (split, difficulty))
+    return groups
+
+
+def check_tasks(store, tasks: Sequence[Task], where: str = "task list") -> SearchTables:
+    """Load the scans of ``tasks`` from ``store`` (a path or tables); an unknown scan, object or start image
+    is an error naming the row (1-based, counting tasks)."""
+    if not tasks:
+        raise AvosError(f"{where}: no tasks; give at least one scene,object,start_image row.")
+    if isinstance(store, SearchTables):
+        available = set(store.scans)
+    else:
+        available = set(open_store(store).scan_names())
+    for k, task in enumerate(tasks, start=1):
+        if task.scan not in available:
+            raise AvosError(
+                f"{where}, row {k}: unknown scan {task.scan!r} (the store has {', '.join(sorted(available))}); "
+                f"fix the row or {RERUN} for that scan."
+            )
+        if task.target not in INSTANCE_IDS:
+            raise AvosError(f"{where}, row {k}: unknown object {task.target!r}; use one of the 33 instance names.")
+    tables = load_tables(store, task_scans(tasks))
+    for k, task in enumerate(tasks, start=1):
+        try:
+            tables.image_index(tables.scan_index(task.scan), task.start)
+        except AvosError:
+            raise AvosError(
+                f"{where}, row {k}: scan {task.scan} has no start image {task.start!r}; fix the row."
+            ) from None
+    return tables
+
+
+def repeats_of(method: str, repeats_random: int) -> int:
+    """How many times each task runs: ``repeats_random`` for random methods, else once."""
+    return repeats_random if method in RANDOM_METHODS else 1
+
+
+# -- one episode ---------------------------------------------------------------------------------------
+def search_episode(env: SearchEnv, policy, task: Task, rng: np.random.Generator, extra=None) -> dict:
+    """Run ``policy`` on ``task`` to the episode's end; the per-episode record of the search CSV.
+
+    ``first_in_view`` is the first step (0 = the start) whose image shows the target's group, -1 if none;
+    ``conf_t`` the target class's top-box confidence after t actions, the last value repeated once the
+    episode has ended (the robot stays where it stopped).
+    """
+    obs, info = env.reset(options={"task": task})
+    row = INSTANCE_IDS[task.target] - 1
+    policy.reset(info, rng)
+    confidences = [float(obs["objects"][row, 4])]
+    first_in_view = 0 if info["target_in_view"] else -1
+    reward, steps, shortest = 0.0, 0, info["shortest_path"]
+    while True:
+        obs, r, terminated, truncated, info = env.step(policy.act(obs, info))
+        steps += 1
+        reward += float(r)
+        if len(confidences) <= CONFIDENCE_STEPS:
+            confidences.append(float(obs["objects"][row, 4]))
+        if first_in_view < 0 and info["target_in_view"]:
+            first_in_view = steps
+        if terminated or truncated:
+            break
+    confidences += confidences[-1:] * (CONFIDENCE_STEPS + 1 - len(confidences))
+    return {
+        "declared": bool(terminated),
+        "success": bool(info["is_success"]),
+        "steps": steps,
+        "reward": reward,
+        "first_in_view": first_in_view,
+        **dict(zip(CONFIDENCE_COLUMNS, confidences, strict=True)),
+        "shortest": shortest,
+    }
+
+
+# -- many episodes -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EpisodeJob:
+    """What every worker needs to run episodes of one method.
+
+    ``store`` is a store folder (or loaded tables when running in this process); ``episode`` a top-level
+    function ``(env, policy, task, rng, extra) -> record`` and ``extras`` one value per task passed to it.
+    """
+
+    store: Path | SearchTables
+    tasks: tuple[Task, ...]
+    method: str
+    seed: int
+    budget: int
+    episode: Callable = search_episode
+    factory: PolicyFactory = make_method
+    extras: tuple | None = None
+
+
+# Per process: the tables and policies of the last store and factory used, so that a worker loads the store
+# and builds each policy once, not once per chunk (policies start afresh at every reset).
+_CACHE: dict = {"key": None, "tables": None, "policies": {}}
+
+
+def _cached(job: EpisodeJob) -> tuple[SearchTables, dict]:
+    if isinstance(job.store, SearchTables):
+        key = (job.store, job.factory)  # holding the tables keeps their identity unique
+    else:
+        key = (str(job.store), tuple(task_scans(job.tasks)), job.factory)
+    if _CACHE["key"] != key:
+        tables = job.store
+        if not isinstance(tables, SearchTables):  # the parent has verified the checksums
+            tables = load_tables(job.store, list(key[1]), EnvConfig(verify_checksums=False))
+        _CACHE.update(key=key, tables=tables, policies={})
+    return _CACHE["tables"], _CACHE["policies"]
+
+
+def policy_for(job: EpisodeJob):
+    """The policy of ``job.method`` on the job's tables, built once per process."""
+    tables, policies = _cached(job)
+    if job.method not in policies:
+        policies[job.method] = job.factory(job.method, tables)
+    return policies[job.method]
+
+
+def run_chunk(job: EpisodeJob, units: Sequence[tuple[int, int]]) -> list[dict]:
+    """The records of episodes ``units`` = (task index, repeat) of ``job``, in order."""
+    tables, _ = _cached(job)
+    env = SearchEnv(tables, tasks=job.tasks, config=EnvConfig(budget=job.budget, verify_checksums=False))
+    policy = policy_for(job)
+    records = []
+    for k, repeat in units:
+        rng = np.random.default_rng([job.seed, k, repeat])
+        extra = job.extras[k] if job.extras is not None else None
+        record = job.episode(env, policy, job.tasks[k], rng, extra)
+        records.append({"task": k, "repeat": repeat, **record})
+    return records
+
+
+@dataclass
+class EpisodeRun:
+    """Episodes of several methods over one task list (see :func:`run_episodes`)."""
+
+    tables: SearchTables
+    tasks: list[Task]
+    methods: list[str]
+    seed: int = 0
+    repeats_random: int = 10
+    budget: int = 125
+    workers: int = 1
+    episode: Callable = search_episode
+    factory: PolicyFactory = make_method
+    extras: tuple | None = None
+    on_progress: Callable[[int, int], None] | None = field(default=None, repr=False)  # (done, total)
+
+
+def run_episodes(run: EpisodeRun) -> list[dict]:
+    """Every method's episodes over the task list, sorted by (method order, task, repeat).
+
+    Each record holds the task's columns (task, repeat, scan, object, start, method, proposals, scenario,
+    difficulty) and the episode function's. Work is split into chunks of consecutive episodes of one
+    method, run by ``avos.parallel.run_units`` in ``run.workers`` processes.
+    """
+    tables = run.tables
+    store = tables if run.workers <= 1 else tables.store_path
+    jobs, units = {}, []
+    for method in run.methods:
+        jobs[method] = EpisodeJob(
+            store, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras
+        )
+        # unknown names and unloadable runs fail here, before any work starts
+        if run.workers <= 1:
+            policy_for(jobs[method])
+        else:
+            run.factory(method, tables)
+    total = sum(len(run.tasks) * repeats_of(m, run.repeats_random) for m in run.methods)
+    chunk = max(1, min(25, math.ceil(total / max(1, 4 * run.workers))))
+    for method in run.methods:
+        pairs = [(k, r) for k in range(len(run.tasks)) for r in range(repeats_of(method, run.repeats_random))]
+        units += [(jobs[method], pairs[i : i + chunk]) for i in range(0, len(pairs), chunk)]
+    groups = scan_groups(tables.store_info)
+    proposals = str(tables.store_info.get("proposals", ""))
+    results: list[tuple[int, list[dict]]] = []
+    done = 0
+    for i, records in run_units(run_chunk, units, workers=run.workers):
+        results.append((i, records))
+        done += len(records)
+        if run.on_progress is not None:
+            run.on_progress(done, total)
+    order = {m: n for n, m in enumerate(run.methods)}
+    rows = []
+    for i, records in sorted(results):
+        method = units[i][0].method
+        for record in records:
+            task = run.tasks[record["task"]]
+            scenario, difficulty = groups.get(task.scan, ("", ""))
+            rows.append(
+                {
+                    "task": record["task"],
+                    "repeat": record["repeat"],
+                    "scan": task.scan,
+                    "object": task.target,
+                    "start": task.start,
+                    "method": method,
+                    "proposals": proposals,
+                    "scenario": scenario,
+                    "difficulty": difficulty,
+                    **{k: v for k, v in record.items() if k not in ("task", "repeat")},
+                }
+            )
+    rows.sort(key=lambda r: (order[r["method"]], r["task"], r["repeat"]))
+    return rows
+
+
+def write_csv(path: Path, rows: Sequence[dict]) -> None:
+    """Write records as a CSV with a header (floats rounded to 6 digits, so files compare exactly)."""
+    out = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(out, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: round(v, 6) if isinstance(v, float) else v for k, v in row.items()})
+    write_text_atomic(path, out.getvalue())

@@ -1,0 +1,81 @@
+"""The search protocol (Tables I and II): episodes of each method over a task list, a per-episode CSV and a
+summary per method, scenario and difficulty."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from avos.env import Task
+from avos.evaluation.metrics import grouped
+from avos.evaluation.runner import (
+    EpisodeRun,
+    check_tasks,
+    factory_settings,
+    make_method,
+    run_episodes,
+    write_csv,
+)
+from avos.fileio import write_json_atomic
+
+
+def summarize_search(rows: Sequence[dict], methods: Sequence[str]) -> dict:
+    """Per method: success rate, mean successful length and SPL with intervals, overall, per scenario and
+    per difficulty within each scenario (``{"all": ..., "by": {scenario: {"all": ..., "by": {...}}}}``)."""
+    return {
+        method: grouped(
+            [r for r in rows if r["method"] == method], [lambda r: r["scenario"], lambda r: r["difficulty"]]
+        )
+        for method in methods
+    }
+
+
+def evaluate_search(
+    store,
+    tasks: Sequence[Task],
+    methods: Sequence[str],
+    out: Path,
+    seed: int = 0,
+    repeats_random: int = 10,
+    workers: int = 1,
+    budget: int = 125,
+    factory=make_method,
+    where: str = "task list",
+    on_progress: Callable[[int, int], None] | None = None,
+) -> dict:
+    """Run the search protocol and write ``out/episodes.csv`` and ``out/summary.json``; returns the summary.
+
+    Parameters
+    ----------
+    store
+        The feature store folder (or loaded tables, with ``workers=1``).
+    tasks, where
+        The task list and its name for error messages (bad rows are refused before any episode runs).
+    methods
+        Method names (``ours:RUN``, ``random``, ``random-threshold``, ``bayesian``, ...).
+    seed, repeats_random, workers, budget
+        Episode seed, repeats of random methods, worker processes, actions per episode.
+    factory
+        Method name → policy (tests pass their own).
+    """
+    tables = check_tasks(store, tasks, where)
+    run = EpisodeRun(
+        tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
+        on_progress=on_progress,
+    )  # fmt: skip
+    rows = run_episodes(run)
+    out = Path(out)
+    write_csv(out / "episodes.csv", rows)
+    summary = {
+        "protocol": "search",
+        "store": str(tables.store_path),
+        "proposals": tables.store_info.get("proposals"),
+        "seed": seed,
+        "budget": budget,
+        "repeats_random": repeats_random,
+        "tasks": len(tasks),
+        "baselines_config": factory_settings(factory),
+        "methods": summarize_search(rows, methods),
+    }
+    write_json_atomic(out / "summary.json", summary)
+    return summary

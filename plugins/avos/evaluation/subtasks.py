@@ -1,0 +1,298 @@
+"""The subtask protocols of SPEC §5: exploration (Fig. 4, Table III), approaching (Fig. 5) and active
+termination (Table IV). Each writes ``episodes.csv``, ``summary.json`` and, where the paper has a figure, a PNG.
+
+- Exploration runs the search episodes; success within k = the target's group came into view within k
+  actions (the start counts as in view after any k).
+- Approaching runs 10-action episodes from approach tasks and averages the target's top-box confidence per
+  step over the tasks whose initial confidence is below 0.5, the successful (declared correctly within the
+  10 actions) and unsuccessful episodes apart.
+- Termination swaps every other row's target for another test object; an oracle moves greedily to the
+  neighbour where the visible (original) object's confidence rises most and stops when none rises; the method
+  is asked at every pose whether to declare, and succeeds when it declares on a target row and never on a
+  swapped one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
+from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
+from avos.evaluation.metrics import wilson_interval
+from avos.evaluation.runner import (
+    CONFIDENCE_COLUMNS,
+    CONFIDENCE_STEPS,
+    EpisodeRun,
+    check_tasks,
+    factory_settings,
+    make_method,
+    run_episodes,
+    write_csv,
+)
+from avos.fileio import write_bytes_atomic, write_json_atomic
+
+KINDS = ("exploration", "approaching", "termination")
+APPROACH_BELOW = 0.5  # Fig. 5 averages the tasks whose initial confidence is below this
+
+
+def rate(rows: Sequence[dict], key: str = "success") -> dict:
+    """Share of ``rows`` whose ``key`` is true, with its Wilson 95% interval."""
+    n, k = len(rows), sum(bool(r[key]) for r in rows)
+    lo, hi = wilson_interval(k, n)
+    return {"episodes": n, "success_rate": k / n if n else None, "ci": [lo, hi] if n else [None, None]}
+
+
+# -- exploration ---------------------------------------------------------------------------------------
+def exploration_curve(rows: Sequence[dict], budget: int) -> np.ndarray:
+    """Float [budget]: for k = 1..budget, the share of episodes whose target came into view within k actions."""
+    first = np.array([r["first_in_view"] for r in rows], dtype=np.int64)
+    if len(first) == 0:
+        return np.full(budget, np.nan)
+    k = np.arange(1, budget + 1)
+    return ((first[None, :] >= 0) & (first[None, :] <= k[:, None])).mean(axis=1)
+
+
+def summarize_exploration(rows: Sequence[dict], methods: Sequence[str], budget: int) -> dict:
+    """Per method and difficulty: the curve k = 1..budget and its value at ``budget`` with an interval."""
+    out = {}
+    for method in methods:
+        mine = [r for r in rows if r["method"] == method]
+        groups = {"all": mine} | {d: [r for r in mine if r["difficulty"] == d] for d in _difficulties(mine)}
+        out[method] = {}
+        for name, members in groups.items():
+            curve = exploration_curve(members, budget)
+            within = [{"success": 0 <= r["first_in_view"] <= budget} for r in members]
+            out[method][name] = {**rate(within), "curve": [round(float(x), 6) for x in curve]}
+    return out
+
+
+# -- approaching ---------------------------------------------------------------------------------------
+def confidence_curves(rows: Sequence[dict]) -> np.ndarray:
+    """Float [n, 11]: each episode's confidence at the start and after each of the 10 actions."""
+    return np.array([[r[c] for c in CONFIDENCE_COLUMNS] for r in rows], dtype=float).reshape(-1, CONFIDENCE_STEPS + 1)
+
+
+def summarize_approaching(rows: Sequence[dict], methods: Sequence[str]) -> dict:
+    """Per method: mean confidence curves of the tasks starting below 0.5, all / successful / unsuccessful."""
+    out = {}
+    for method in methods:
+        low = [r for r in rows if r["method"] == method and r["conf_0"] < APPROACH_BELOW]
+        parts = {
+            "all": low,
+            "successful": [r for r in low if r["success"]],
+            "unsuccessful": [r for r in low if not r["success"]],
+        }
+        out[method] = {
+            name: {
+                "episodes": len(members),
+                "mean_confidence": [round(float(x), 6) for x in confidence_curves(members).mean(0)]
+                if members
+                else None,
+            }
+            for name, members in parts.items()
+        }
+        out[method]["share_successful"] = len(parts["successful"]) / len(low) if low else None
+    return out
+
+
+# -- termination ---------------------------------------------------------------------------------------
+def swap_targets(tables: SearchTables, tasks: Sequence[Task], seed: int) -> tuple[list[Task], list[str]]:
+    """Termination tasks: rows 1, 3, 5, ... ask for another test object than the one in view.
+
+    The replacement is drawn (from ``seed`` and the row) among the test objects outside the visible
+    object's group and, where possible, not in view at the start image either.
+
+    Returns
+    -------
+    tasks, visible
+        The tasks with their asked targets, and each row's visible (original) object.
+    """
+    swapped, visible = [], []
+    for k, task in enumerate(tasks):
+        visible.append(task.target)
+        if k % 2 == 0:
+            swapped.append(task)
+            continue
+        start = tables.image_index(tables.scan_index(task.scan), task.start)
+        others = [o for o in TEST_OBJECTS if INSTANCE_IDS[o] not in group_of(INSTANCE_IDS[task.target])]
+        unseen = [o for o in others if not tables.in_view[start * NUM_INSTANCES + INSTANCE_IDS[o] - 1]]
+        pool = unseen or others
+        choice = pool[int(np.random.default_rng([seed, k]).integers(len(pool)))]
+        swapped.append(Task(task.scan, choice, task.start))
+    return swapped, visible
+
+
+def oracle_move(tables: SearchTables, image: int, row: int) -> int | None:
+    """The move to the neighbour where class ``row``'s confidence rises most, None when none rises."""
+    moves = np.arange(1, NUM_ACTIONS)
+    keys = image * NUM_ACTIONS + moves
+    legal = tables.legal[keys]
+    if not legal.any():
+        return None
+    here = tables.objects[image, row, 4]
+    there = np.where(legal, tables.objects[tables.next_pose[keys], row, 4], -np.inf)
+    best = int(np.argmax(there))  # ties: the lowest action number
+    return int(moves[best]) if there[best] > here else None
+
+
+def termination_episode(env: SearchEnv, policy, task: Task, rng: np.random.Generator, visible: str) -> dict:
+    """The oracle approaches ``visible`` while ``policy`` is asked at each pose whether to declare."""
+    tables = env.tables
+    obs, info = env.reset(options={"task": task})
+    policy.reset(info, rng)
+    swapped = task.target != visible
+    row = INSTANCE_IDS[visible] - 1
+    scan = tables.scan_index(task.scan)
+    steps, declared = 0, False
+    while True:
+        if policy.wants_to_declare(obs, info):
+            declared = True
+            break
+        move = oracle_move(tables, tables.image_index(scan, info["image"]), row)
+        if move is None:
+            break
+        obs, _, terminated, truncated, info = env.step(move)
+        steps += 1
+        if terminated or truncated:
+            break
+    return {
+        "visible": visible,
+        "swapped": swapped,
+        "declared": declared,
+        "success": declared != swapped,
+        "oracle_steps": steps,
+        "confidence_end": float(tables.objects[tables.image_index(scan, info["image"]), row, 4]),
+    }
+
+
+def summarize_termination(rows: Sequence[dict], methods: Sequence[str]) -> dict:
+    """Per method: success rate with its interval, on all rows and on target / swapped rows apart."""
+    return {
+        method: {
+            "all": rate(mine := [r for r in rows if r["method"] == method]),
+            "target_rows": rate([r for r in mine if not r["swapped"]]),
+            "swapped_rows": rate([r for r in mine if r["swapped"]]),
+        }
+        for method in methods
+    }
+
+
+# -- the command ---------------------------------------------------------------------------------------
+def evaluate_subtask(
+    kind: str,
+    store,
+    tasks: Sequence[Task],
+    methods: Sequence[str],
+    out: Path,
+    seed: int = 0,
+    repeats_random: int = 10,
+    workers: int = 1,
+    budget: int = 125,
+    factory=make_method,
+    where: str = "task list",
+    on_progress: Callable[[int, int], None] | None = None,
+) -> dict:
+    """Run subtask ``kind`` (exploration, approaching, termination); write its CSV, summary and plot.
+
+    Parameters are those of :func:`avos.evaluation.search.evaluate_search`; ``budget`` is the exploration
+    episode length (approaching always runs 10 actions, termination until the oracle stops).
+    """
+    if kind not in KINDS:
+        from avos import AvosError
+
+        raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
+    tables = check_tasks(store, tasks, where)
+    run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
+                     on_progress=on_progress)  # fmt: skip
+    if kind == "approaching":
+        run.budget = CONFIDENCE_STEPS
+    if kind == "termination":
+        run.tasks, visible = swap_targets(tables, tasks, seed)
+        run.episode, run.extras = termination_episode, tuple(visible)
+    rows = run_episodes(run)
+    out = Path(out)
+    write_csv(out / "episodes.csv", rows)
+    if kind == "exploration":
+        results = summarize_exploration(rows, methods, budget)
+        plot_exploration(results, out / "fig4_exploration.png")
+    elif kind == "approaching":
+        results = summarize_approaching(rows, methods)
+        plot_approaching(results, out / "fig5_approaching.png")
+    else:
+        results = summarize_termination(rows, methods)
+    summary = {
+        "protocol": kind,
+        "store": str(tables.store_path),
+        "proposals": tables.store_info.get("proposals"),
+        "seed": seed,
+        "budget": run.budget,
+        "repeats_random": repeats_random,
+        "tasks": len(tasks),
+        "baselines_config": factory_settings(factory),
+        "methods": results,
+    }
+    write_json_atomic(out / "summary.json", summary)
+    return summary
+
+
+# -- plots ---------------------------------------------------------------------------------------------
+def _difficulties(rows: Sequence[dict]) -> list[str]:
+    order = {"simple": 0, "medium": 1, "hard": 2}
+    return sorted({r["difficulty"] for r in rows if r["difficulty"]}, key=lambda d: (order.get(d, 3), d))
+
+
+def _save(fig, path: Path) -> None:
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
+    write_bytes_atomic(path, buffer.getvalue())
+
+
+def plot_exploration(results: dict, path: Path) -> None:
+    """Fig. 4: exploration success against the number of actions, one panel per difficulty."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = list(dict.fromkeys(g for groups in results.values() for g in groups if g != "all")) or ["all"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), sharey=True, squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        for method, groups in results.items():
+            if panel in groups:
+                curve = groups[panel]["curve"]
+                ax.plot(np.arange(1, len(curve) + 1), curve, label=method)
+        ax.set(title=panel, xlabel="actions", ylim=(0, 1.02))
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success (target in view)")
+    axes[0][-1].legend(fontsize=8, loc="lower right")
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_approaching(results: dict, path: Path) -> None:
+    """Fig. 5: mean target confidence over 10 actions (initial confidence below 0.5); the agent's
+    successful and unsuccessful cases apart."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    steps = np.arange(CONFIDENCE_STEPS + 1)
+    for method, parts in results.items():
+        names = ("successful", "unsuccessful") if method.startswith("ours") else ("all",)
+        for part in names:
+            curve = parts[part]["mean_confidence"]
+            if curve is not None:
+                label = method if part == "all" else f"{part} {method}"
+                ax.plot(steps, curve, marker="o", markersize=3, label=label)
+    ax.set(xlabel="actions", ylabel="target confidence", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+    plt.close(fig)

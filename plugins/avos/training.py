@@ -1,0 +1,309 @@
+"""Training the DRQN agent on the search task (`avos train`): configs, validation, checkpoints, seeds.
+
+A run folder holds ``config.yaml`` (resolved), ``model.zip`` (the kept agent), ``summary.json`` and one
+``seed_K/`` folder per seed with its ``curve.csv`` (learning curve), ``best.zip`` (best validation success),
+``last.zip`` + ``replay.pkl`` (to resume) and TensorBoard logs. Validation uses tasks of the training scans only:
+choosing checkpoints on test scans would leak.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from pydantic import Field
+from stable_baselines3.common.callbacks import BaseCallback
+
+from avos import AvosError
+from avos.config import Strict, dump_config, load_config
+from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
+from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
+from sb3_drqn import DRQN
+
+
+class NetSettings(Strict):
+    """The recurrent dueling Q-network (see :mod:`sb3_drqn.policies`)."""
+
+    branches: dict[str, list[int]] = {"objects": [512, 512], "view": [512], "crop": [512]}
+    pre_lstm: list[int] = [1536]
+    lstm_hidden: int = 1536
+    lstm_layers: int = 3
+    post_lstm: list[int] = []
+    value: list[int] = [1024]
+    advantage: list[int] = [1024]
+    advantage_extra_key: str | None = "allowed"  # the reference code feeds the allowed actions here
+    action_mask: bool = False  # mask impossible moves (the paper lets the agent learn them: -5)
+    input_noise: dict[str, float] = {"objects": 0.1, "view": 0.05, "crop": 0.05}
+    input_dropout: dict[str, float] = {"objects": 0.1, "view": 0.1, "crop": 0.1}
+
+
+class DRQNSettings(Strict):
+    """Learning settings, as :class:`sb3_drqn.DRQN` arguments (defaults: the paper's, SPEC §4)."""
+
+    learning_rate: float = 1e-5
+    buffer_size: int = 7500
+    min_episodes: int = 48
+    batch_size: int = 16
+    sampler: str = "tail"
+    max_len: int = 30
+    burn_in: int = 0
+    success_fraction: float | None = 0.5
+    gamma: float = 1.0
+    train_freq: int = 25
+    gradient_steps: int = 1
+    target_update_interval: int = 200
+    tau: float = 1.0
+    n_steps: int = 1
+    double_q: bool = False
+    loss: str = "huber"
+    max_grad_norm: float | None = 10.0
+    exploration_initial_eps: float = 0.1
+    exploration_final_eps: float = 0.001
+    exploration_steps: int = 100_000
+
+
+class TrainSettings(Strict):
+    """How long and how to train and validate."""
+
+    total_steps: int = Field(2_000_000, ge=1)
+    time_limit_minutes: float | None = None  # stop a seed after this long (the quick config's bound)
+    n_envs: int = Field(16, ge=1)  # episodes stepped together
+    validation_tasks: int = Field(200, ge=1)  # tasks of the training scans, fixed by the seed
+    validate_every: int = Field(50_000, ge=1)  # environment steps
+    checkpoint_every: int = Field(50_000, ge=1)
+    device: str = "auto"
+    seed: int = 0
+
+
+class TrainConfig(Strict):
+    """Everything `avos train` needs; loaded from YAML (configs/*.yaml) with --set overrides."""
+
+    env: EnvConfig = EnvConfig()
+    net: NetSettings = NetSettings()
+    drqn: DRQNSettings = DRQNSettings()
+    train: TrainSettings = TrainSettings()
+
+
+def policy_kwargs(net: NetSettings) -> dict:
+    """The DRQN policy arguments of a network config."""
+    arch = net.model_dump(include={"branches", "pre_lstm", "lstm_hidden", "lstm_layers", "post_lstm", "value"})
+    arch["advantage"] = net.advantage
+    return {
+        "net_arch": arch,
+        "advantage_extra_key": net.advantage_extra_key,
+        "action_mask_key": "allowed" if net.action_mask else None,
+        "input_noise": net.input_noise,
+        "input_dropout": net.input_dropout,
+    }
+
+
+def validation_tasks(tables, count: int, seed: int) -> list[Task]:
+    """Fixed tasks on the training scans: a random scan, training object present in it and start image."""
+    env = SearchEnv(tables, split="train")
+    env.reset(seed=seed + 10_000)
+    tasks = []
+    for _ in range(count):
+        _, info = env.reset()
+        tasks.append(Task(info["scan"], info["target"], info["image"]))
+    return tasks
+
+
+def success_rate(model: DRQN, tables, tasks: list[Task], config: EnvConfig) -> float:
+    """Greedy success rate of ``model`` on ``tasks`` (the LSTM state carried through each episode)."""
+    env = SearchEnv(tables, tasks=tasks, config=config)
+    obs, _ = env.reset(seed=0)
+    successes = 0
+    for _ in range(len(tasks)):
+        state, start, done = None, np.ones(1, bool), False
+        while not done:
+            batch = {k: v[None] for k, v in obs.items()}
+            action, state = model.predict(batch, state, start, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(int(action[0]))
+            start, done = np.zeros(1, bool), terminated or truncated
+        successes += bool(info["is_success"])
+        obs, _ = env.reset()
+    return successes / len(tasks)
+
+
+class _Monitor(BaseCallback):
+    """Progress, learning curve, validation (keeps the best), checkpoints and the time limit."""
+
+    def __init__(self, run: Path, cfg: TrainConfig, tables, tasks, on_progress, started: float):
+        super().__init__()
+        self.run, self.cfg, self.tables, self.tasks = run, cfg, tables, tasks
+        self.on_progress = on_progress
+        self.started = started
+        self.next_validation = 0
+        self.next_checkpoint = cfg.train.checkpoint_every
+        self.best = _read_json(run / "best.json").get("success", -1.0)
+
+    def _train_success(self) -> float:
+        buf = self.model.ep_success_buffer
+        return float(np.mean(buf)) if len(buf) else float("nan")
+
+    def _on_step(self) -> bool:
+        steps = self.model.num_timesteps
+        if steps >= self.next_validation:
+            self.next_validation = steps + self.cfg.train.validate_every
+            val = success_rate(self.model, self.tables, self.tasks, self.cfg.env)
+            loss = self.model.logger.name_to_value.get("train/loss", float("nan"))
+            _append_curve(self.run / "curve.csv", steps, self._train_success(), val, loss, self.model.exploration_rate)
+            self.logger.record("eval/validation_success", val)
+            if val > self.best:
+                self.best = val
+                self.model.save(self.run / "best.zip")
+                write_json_atomic(self.run / "best.json", {"success": val, "steps": steps})
+        if steps >= self.next_checkpoint:
+            self.next_checkpoint = steps + self.cfg.train.checkpoint_every
+            save_checkpoint(self.model, self.run)
+        if self.on_progress:
+            loss = self.model.logger.name_to_value.get("train/loss", float("nan"))
+            self.on_progress({"steps": steps, "success": self._train_success(), "loss": loss,
+                              "eps": self.model.exploration_rate, "validation": self.best})  # fmt: skip
+        limit = self.cfg.train.time_limit_minutes
+        return limit is None or time.monotonic() - self.started < limit * 60
+
+
+def _read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def _append_curve(path: Path, steps, train_success, validation, loss, eps) -> None:
+    new = not path.is_file()
+    with open(path, "a", newline="") as fh:
+        w = csv.writer(fh)
+        if new:
+            w.writerow(["steps", "train_success", "validation_success", "loss", "epsilon"])
+        w.writerow([steps, f"{train_success:.4f}", f"{validation:.4f}", f"{loss:.5f}", f"{eps:.4f}"])
+
+
+def save_checkpoint(model: DRQN, run: Path) -> None:
+    """``last.zip`` and ``replay.pkl`` together, each written atomically."""
+    with atomic_path(run / "replay.pkl") as tmp:
+        model.save_replay_buffer(tmp)
+    with atomic_path(run / "last.zip") as tmp:
+        model.save(tmp)
+
+
+def _make_model(cfg: TrainConfig, env, run: Path, seed: int) -> DRQN:
+    d = cfg.drqn
+    return DRQN(
+        "MultiInputLstmPolicy",
+        env,
+        learning_rate=d.learning_rate,
+        buffer_size=d.buffer_size,
+        min_episodes=d.min_episodes,
+        batch_size=d.batch_size,
+        sampler=d.sampler,
+        max_len=d.max_len,
+        burn_in=d.burn_in,
+        success_fraction=d.success_fraction,
+        tau=d.tau,
+        gamma=d.gamma,
+        train_freq=d.train_freq,
+        gradient_steps=d.gradient_steps,
+        target_update_interval=d.target_update_interval,
+        n_steps=d.n_steps,
+        double_q=d.double_q,
+        loss=d.loss,
+        max_grad_norm=d.max_grad_norm,
+        exploration_initial_eps=d.exploration_initial_eps,
+        exploration_final_eps=d.exploration_final_eps,
+        exploration_steps=d.exploration_steps,
+        policy_kwargs=policy_kwargs(cfg.net),
+        tensorboard_log=str(run / "tb"),
+        seed=seed,
+        device=cfg.train.device,
+    )
+
+
+def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_progress=None) -> dict:
+    """Train (or resume) one seed in ``run``; return its final training-task success and best validation."""
+    run.mkdir(parents=True, exist_ok=True)
+    done = _read_json(run / "done.json")
+    if done:
+        return done
+    env = SearchVecEnv(store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed)
+    tables = env.tables
+    tasks = validation_tasks(tables, cfg.train.validation_tasks, seed)
+    if (run / "last.zip").is_file() and (run / "replay.pkl").is_file():
+        model = DRQN.load(run / "last.zip", env=env, device=cfg.train.device)
+        model.load_replay_buffer(run / "replay.pkl")
+        reset = False
+    else:
+        model = _make_model(cfg, env, run, seed)
+        reset = True
+    started = time.monotonic()
+    monitor = _Monitor(run, cfg, tables, tasks, on_progress, started)
+    model.learn(cfg.train.total_steps, callback=monitor, reset_num_timesteps=reset, tb_log_name="drqn")
+    save_checkpoint(model, run)
+    if not (run / "best.zip").is_file():
+        model.save(run / "best.zip")
+    best = DRQN.load(run / "best.zip", device=cfg.train.device)
+    result = {
+        "seed": seed,
+        "steps": int(model.num_timesteps),
+        "minutes": (time.monotonic() - started) / 60,
+        "best_validation_success": _read_json(run / "best.json").get("success", float("nan")),
+        "training_task_success": success_rate(best, tables, tasks, cfg.env),
+    }
+    write_json_atomic(run / "done.json", result)
+    return result
+
+
+def train(
+    config: str | Path | None,
+    store: str | Path,
+    out: str | Path,
+    overrides: list[str] | None = None,
+    seeds: int = 1,
+    resume: bool = False,
+    on_progress: Callable[[int, dict], None] | None = None,
+) -> dict:
+    """Train ``seeds`` agents and keep the one with the best training-task success (the paper's protocol).
+
+    Parameters
+    ----------
+    config
+        A YAML file (configs/quick.yaml, paper.yaml, ci.yaml); ignored on resume (the run's own is used).
+    store
+        The feature store (one proposal type).
+    out
+        The run folder.
+    overrides
+        ``key=value`` settings over the config.
+    seeds
+        Agents to train, seeds ``train.seed`` .. ``train.seed + seeds - 1``.
+    resume
+        Continue the run in ``out`` from its checkpoints.
+    on_progress
+        Called with (seed, {"steps", "success", "loss", "eps", "validation"}) as training goes.
+    """
+    out = Path(out)
+    if resume:
+        if not (out / "config.yaml").is_file():
+            raise AvosError(f"{out}: no config.yaml, so there is no run to resume; start one with --out {out}.")
+        cfg = load_config(TrainConfig, out / "config.yaml", overrides)
+        seeds = _read_json(out / "run.json").get("seeds", seeds)
+    else:
+        if (out / "config.yaml").is_file():
+            raise AvosError(f"{out}: a run is already there; use --resume {out} or another --out.")
+        cfg = load_config(TrainConfig, config, overrides)
+        out.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(out / "config.yaml", dump_config(cfg))
+        write_json_atomic(out / "run.json", {"seeds": seeds, "store": str(store)})
+    results = []
+    for k in range(seeds):
+        seed = cfg.train.seed + k
+        callback = (lambda p, s=seed: on_progress(s, p)) if on_progress else None
+        results.append(train_seed(cfg, store, out / f"seed_{seed}", seed, callback))
+    best = max(results, key=lambda r: r["training_task_success"])
+    shutil.copyfile(out / f"seed_{best['seed']}" / "best.zip", out / "model.zip")
+    summary = {"kept_seed": best["seed"], "seeds": results}
+    write_json_atomic(out / "summary.json", summary)
+    return summary

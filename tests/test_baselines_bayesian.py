@@ -1,0 +1,113 @@
+"""The Bayesian voxel planner: the map, the acceptance tests (target in front → declares correctly, target
+absent → never declares), determinism, and `avos bench bayesian`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from avos import AvosError
+from avos.baselines import PolicyContext, make_policy
+from avos.baselines.bench import oracle_arrays, write_oracle_store
+from avos.baselines.voxels import VoxelMap
+from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES
+from avos.env import SearchEnv, Task
+from avos.store import open_store, write_scan_features
+from typer.testing import CliRunner
+
+ABSENT = "paper_plate"
+
+
+@pytest.fixture(scope="module")
+def store_dir(tiny_world, tmp_path_factory):
+    """A perfect-classifier GT store of the tiny world, where the absent ``ABSENT`` has false alarms: in every
+    image with boxes, its top box is another object's, with a confidence up to 0.3."""
+    out = write_oracle_store(tiny_world, tmp_path_factory.mktemp("store") / "gt", list(tiny_world.scan_names))
+    rng = np.random.default_rng(0)
+    row = INSTANCE_IDS[ABSENT] - 1
+    for name in tiny_world.scan_names:
+        scan = tiny_world.scan(name)
+        assert row + 1 not in scan.present_ids
+        arrays = oracle_arrays(tiny_world, name, 0.9)
+        for i, boxes in enumerate(scan.boxes):
+            if len(boxes):
+                x0, y0, x1, y1 = boxes[rng.integers(len(boxes))][:4].tolist()
+                w, h = scan.intrinsics.width, scan.intrinsics.height
+                size = (x1 - x0) * (y1 - y0) / (w * h)
+                arrays["objects"][i, row] = [(x0 + x1) / 2 / w, (y0 + y1) / 2 / h, size, rng.uniform(0, 0.3)]
+                arrays["top_boxes"][i, row] = [x0, y0, x1, y1]
+        write_scan_features(out / name, name, scan.image_names, arrays, {"proposals": "gt", "embedding_model": "none"})
+    return out
+
+
+@pytest.fixture(scope="module")
+def context(store_dir, tiny_world):
+    return PolicyContext(open_store(store_dir), tiny_world)
+
+
+def episode(context, task, seed=0):
+    """Actions and the last step's (terminated, info) of one planner episode."""
+    env = SearchEnv(context.store.path, tasks=[task])
+    policy = make_policy("bayesian", context)
+    obs, info = env.reset()
+    policy.reset(info, np.random.default_rng(seed))
+    actions = []
+    while True:
+        actions.append(policy.act(obs, info))
+        obs, _, terminated, truncated, info = env.step(actions[-1])
+        if terminated or truncated:
+            return actions, terminated, info
+
+
+def test_the_map_frees_crossed_voxels_marks_the_end_and_casts_up_to_it():
+    grid = VoxelMap(np.zeros(3), (30, 3, 3), 0.1, 5.0)
+    origin, direction = np.array([0.03, 0.15, 0.15]), np.array([[1.0, 0.0, 0.0]])
+    ends = grid.integrate(origin, direction, np.array([2.0]))  # ends at x = 2.03, in voxel 20
+    voxel = [grid.index(np.array([x + 0.05, 0.15, 0.15])) for x in np.arange(30) / 10]
+    assert ends[0] == voxel[20] and grid.occupied()[voxel[20]] and grid.occupied().sum() == 1
+    assert grid.free()[voxel[:19]].all() and grid.free().sum() == 19  # voxel 19, before the hit, stays unknown
+    seen = grid.cast(origin, direction, grid.occupied())
+    assert seen[voxel[:21]].all() and seen.sum() == 21  # up to the surface, not beyond
+    assert grid.integrate(origin, direction, np.array([0.0]))[0] == -1  # no reading: nothing added
+    assert grid.occupied().sum() == 1 and grid.free().sum() == 19
+
+
+def test_declares_correctly_when_the_target_stands_in_front_of_the_start(context, tiny_world):
+    scan = tiny_world.scan(tiny_world.split("test_arrangement")[0])
+    # the largest ground-truth box of the scan: its object fills the start view
+    area, image, instance = max(
+        ((b[2] - b[0]) * (b[3] - b[1]), i, int(b[4])) for i, boxes in enumerate(scan.boxes) for b in boxes
+    )
+    task = Task(scan.name, INSTANCE_NAMES[instance - 1], scan.image_names[image])
+    actions, terminated, info = episode(context, task)
+    assert terminated and info["is_success"] and len(actions) <= 3
+
+
+def test_never_declares_when_the_target_is_absent(context, tiny_world):
+    for split in ("test_arrangement", "train"):
+        scan = tiny_world.scan(tiny_world.split(split)[0])
+        actions, terminated, info = episode(context, Task(scan.name, ABSENT, scan.image_names[0]))
+        assert not terminated and len(actions) == 125 and 0 not in actions
+        assert len({a for a in actions}) > 1  # it moves, not just turns in place
+
+
+def test_same_seed_same_actions(context, tiny_world):
+    scan = tiny_world.scan(tiny_world.split("train")[1])
+    task = Task(scan.name, INSTANCE_NAMES[scan.present_ids[0] - 1], scan.image_names[5])
+    first, _, _ = episode(context, task, seed=7)
+    assert episode(context, task, seed=7)[0] == first
+
+
+def test_it_needs_the_world(context):
+    with pytest.raises(AvosError, match="needs the world"):
+        make_policy("bayesian", PolicyContext(context.store, None))
+
+
+def test_bench_bayesian_command_reports_the_median(tiny_world_path):
+    from avos_cli.main import app
+
+    args = ["bench", "bayesian", "--world", str(tiny_world_path), "--episodes", "1"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "median" in result.output and "Home_101_2" in result.output
+    result = CliRunner().invoke(app, [*args, "--set", "bayesian.voxel_size=-1"])
+    assert result.exit_code == 2 and "bayesian.voxel_size" in result.output

@@ -1,0 +1,145 @@
+"""`avos make-tasks`, `avos eval` and `avos eval-subtasks` from the command line, and the ``ours:RUN`` agent."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+from avos.dataset.instances import INSTANCE_IDS, TEST_OBJECTS
+from avos.env import EnvConfig, SearchEnv
+from avos.evaluation import read_tasks
+from avos.evaluation.runner import check_tasks
+from avos.evaluation.search import evaluate_search
+from typer.testing import CliRunner
+
+from avos_cli.main import app
+from tests.test_eval import make_store, some_tasks
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return make_store(tmp_path_factory.mktemp("eval_cli") / "store")
+
+
+def invoke(*args):
+    result = CliRunner().invoke(app, [str(a) for a in args])
+    return result
+
+
+@pytest.mark.parametrize(("kind", "per_pair"), [("search", 3), ("approach", 2)])
+def test_make_tasks_draws_per_test_scan_and_present_object(tiny_world, tiny_world_path, tmp_path, kind, per_pair):
+    out = tmp_path / "tasks.csv"
+    result = invoke("make-tasks", "--world", tiny_world_path, "--kind", kind, "--per-pair", per_pair, "--out", out)
+    assert result.exit_code == 0, result.output
+    tasks = read_tasks(out)
+    test_scans = [s for split in ("test_arrangement", "test_apartment") for s in tiny_world.split(split)]
+    pairs = {}
+    for task in tasks:
+        pairs[(task.scan, task.target)] = pairs.get((task.scan, task.target), 0) + 1
+        assert task.scan in test_scans and task.target in TEST_OBJECTS
+    assert set(pairs.values()) == {per_pair}
+    for scan in test_scans:
+        s = tiny_world.scan(scan)
+        present = {o for o in TEST_OBJECTS if any(s.in_view(i, INSTANCE_IDS[o]) for i in range(len(s)))}
+        assert {o for (sc, o) in pairs if sc == scan} == present
+    if kind == "approach":
+        assert all(tiny_world.scan(t.scan).in_view(tiny_world.scan(t.scan).image_index(t.start),
+                                                   INSTANCE_IDS[t.target]) for t in tasks)  # fmt: skip
+    again = tmp_path / "again.csv"
+    invoke("make-tasks", "--world", tiny_world_path, "--kind", kind, "--per-pair", per_pair, "--out", again)
+    assert again.read_text() == out.read_text()
+
+
+def write_task_file(path, tasks):
+    path.write_text("".join(f"{t.scan},{t.target},{t.start}\n" for t in tasks))
+    return path
+
+
+def test_eval_command_writes_csv_and_summary(store, tmp_path):
+    tasks = write_task_file(tmp_path / "tasks.csv", some_tasks(store, per_scan=2))
+    out = tmp_path / "out"
+    result = invoke("eval", "--store", store, "--tasks", tasks, "--method", "random", "--method", "random-threshold",
+                    "--out", out, "--workers", 1, "--repeats-random", 2, "--budget", 20)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    with open(out / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 2 * 2 * 6 and {r["method"] for r in rows} == {"random", "random-threshold"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["methods"]) == {"random", "random-threshold"}
+    assert "random-threshold" in result.output
+
+
+def test_eval_command_refusals(store, tmp_path):
+    good = some_tasks(store, per_scan=1)
+    tasks = write_task_file(tmp_path / "tasks.csv", good + [good[0].__class__("Home_042_1", "red_cup", "x.jpg")])
+    result = invoke("eval", "--store", store, "--tasks", tasks, "--method", "random", "--out", tmp_path / "o")
+    assert result.exit_code == 2 and "row 4: unknown scan 'Home_042_1'" in result.output
+    tasks = write_task_file(tmp_path / "ok.csv", good)
+    result = invoke("eval", "--store", store, "--tasks", tasks, "--method", "wander", "--out", tmp_path / "o")
+    assert result.exit_code == 2 and "wander" in result.output and "ours:RUN" in result.output
+
+
+def test_eval_subtasks_command_termination(store, tmp_path):
+    tasks = write_task_file(tmp_path / "tasks.csv", some_tasks(store, per_scan=2))
+    out = tmp_path / "out"
+    result = invoke("eval-subtasks", "--kind", "termination", "--store", store, "--tasks", tasks,
+                    "--method", "certainty-threshold", "--method", "random", "--out", out, "--workers", 1,
+                    "--repeats-random", 4)  # fmt: skip
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["methods"]["random"]["all"]["episodes"] == 4 * 6
+    assert summary["methods"]["certainty-threshold"]["all"]["episodes"] == 6
+
+
+def saved_agent(store, run):
+    from sb3_drqn import DRQN
+
+    tables = check_tasks(store, some_tasks(store))
+    env = SearchEnv(tables, tasks=some_tasks(store))
+    net = dict(pre_lstm=[16], lstm_hidden=16, value=[16], advantage=[16])
+    model = DRQN("MultiInputLstmPolicy", env, policy_kwargs=dict(net_arch=net), seed=0, device="cpu")
+    run.mkdir()
+    model.save(run / "model.zip")
+    return model
+
+
+def test_the_trained_agent_runs_greedily_with_its_lstm_state(store, tmp_path):
+    model = saved_agent(store, tmp_path / "run")
+    tasks = some_tasks(store, per_scan=2)
+    method = f"ours:{tmp_path / 'run'}"
+    evaluate_search(store, tasks, [method], tmp_path / "a", budget=12)
+    evaluate_search(store, tasks, [method], tmp_path / "b", budget=12)
+    text = (tmp_path / "a" / "episodes.csv").read_text()
+    assert text == (tmp_path / "b" / "episodes.csv").read_text()  # greedy: no randomness
+    with open(tmp_path / "a" / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    # replay the first episode by hand with SB3's predict, carrying the state
+    env = SearchEnv(check_tasks(store, tasks), tasks=tasks, config=EnvConfig(budget=12))
+    obs, info = env.reset(options={"task": tasks[0]})
+    state, start, steps, reward = None, np.array([True]), 0, 0.0
+    while True:
+        action, state = model.predict({k: v[None] for k, v in obs.items()}, state, start, deterministic=True)
+        start = np.array([False])
+        obs, r, terminated, truncated, info = env.step(int(action[0]))
+        steps, reward = steps + 1, reward + r
+        if terminated or truncated:
+            break
+    assert float(rows[0]["reward"]) == reward
+    assert int(rows[0]["steps"]) == steps and rows[0]["success"] == str(info["is_success"])
+
+
+def test_baselines_settings_come_from_set(store, tmp_path):
+    tasks = write_task_file(tmp_path / "tasks.csv", some_tasks(store, per_scan=1))
+    out = tmp_path / "out"
+    result = invoke("eval", "--store", store, "--tasks", tasks, "--method", "random-threshold", "--out", out,
+                    "--workers", 1, "--repeats-random", 2, "--budget", 9, "--set", "threshold=1.0")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    with open(out / "episodes.csv") as fh:
+        assert {r["steps"] for r in csv.DictReader(fh)} == {"9"}  # a confidence is never above 1: no declaration
+    assert json.loads((out / "summary.json").read_text())["baselines_config"]["threshold"] == 1.0
+    result = invoke("eval", "--store", store, "--tasks", tasks, "--method", "random", "--out", out,
+                    "--set", "treshold=0.5")  # fmt: skip
+    assert result.exit_code == 2 and "treshold" in result.output

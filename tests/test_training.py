@@ -1,0 +1,99 @@
+"""`avos train`: a tiny run, its outputs, resume, seeds, and the refusals."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from avos import AvosError
+from avos.env.synthetic import write_synthetic_store
+from avos.training import train
+from avos_cli.main import app
+from sb3_drqn import DRQN
+
+torch.set_num_threads(1)
+TINY = [
+    "train.total_steps=400",
+    "train.n_envs=4",
+    "train.validation_tasks=4",
+    "train.validate_every=200",
+    "train.checkpoint_every=200",
+    "env.budget=20",
+]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("store")
+    return write_synthetic_store(
+        root / "store", {"train": ["Home_001_1", "Home_002_1"], "test_arrangement": ["Home_003_1"]}
+    )
+
+
+def test_train_writes_a_run_and_keeps_the_best_seed(store, tmp_path):
+    summary = train("configs/ci.yaml", store, tmp_path / "run", TINY, seeds=2)
+    run = tmp_path / "run"
+    assert {r["seed"] for r in summary["seeds"]} == {0, 1}
+    best = max(summary["seeds"], key=lambda r: r["training_task_success"])
+    assert summary["kept_seed"] == best["seed"]
+    assert (run / "model.zip").is_file() and (run / "config.yaml").is_file()
+    rows = list(csv.DictReader(open(run / "seed_0" / "curve.csv")))
+    assert [int(r["steps"]) for r in rows] == sorted(int(r["steps"]) for r in rows) and len(rows) >= 2
+    kept = DRQN.load(run / "model.zip")
+    from_seed = DRQN.load(run / f"seed_{best['seed']}" / "best.zip")
+    obs = {k: np.asarray(v)[None] for k, v in kept.observation_space.sample().items()}
+    a1, _ = kept.predict(obs, None, np.ones(1, bool), deterministic=True)
+    a2, _ = from_seed.predict(obs, None, np.ones(1, bool), deterministic=True)
+    assert a1 == a2
+    # the resolved config is the one used: the overrides are in it
+    assert "total_steps: 400" in (run / "config.yaml").read_text()
+
+
+def test_resume_continues_the_same_run(store, tmp_path):
+    run = tmp_path / "run"
+    train("configs/ci.yaml", store, run, TINY + ["train.total_steps=200"], seeds=1)
+    first = json.loads((run / "seed_0" / "done.json").read_text())
+    assert first["steps"] >= 200
+    (run / "seed_0" / "done.json").unlink()  # as if killed after the last checkpoint
+    summary = train(None, store, run, ["train.total_steps=600"], resume=True)
+    assert summary["seeds"][0]["steps"] >= 600
+    steps = [int(r["steps"]) for r in csv.DictReader(open(run / "seed_0" / "curve.csv"))]
+    assert steps == sorted(steps) and steps[-1] >= 400  # the curve goes on, it does not restart at 0
+
+
+def test_refusals(store, tmp_path):
+    with pytest.raises(AvosError, match="unknown config key 'drqn.learning_rat'"):
+        train("configs/ci.yaml", store, tmp_path / "a", ["drqn.learning_rat=1"])
+    with pytest.raises(AvosError, match="built with proposals='gt' but the environment expects 'selective-search'"):
+        train("configs/ci.yaml", store, tmp_path / "b", TINY + ["env.proposals=selective-search"])
+    train("configs/ci.yaml", store, tmp_path / "c", TINY + ["train.total_steps=50"])
+    with pytest.raises(AvosError, match="a run is already there"):
+        train("configs/ci.yaml", store, tmp_path / "c", TINY)
+    with pytest.raises(AvosError, match="no run to resume"):
+        train(None, store, tmp_path / "nothing", resume=True)
+
+
+def test_cli_train(store, tmp_path):
+    args = ["train", "--store", str(store), "--out", str(tmp_path / "run"), "--config", "configs/ci.yaml"]
+    result = CliRunner().invoke(app, args + [a for s in TINY for a in ("--set", s)])
+    assert result.exit_code == 0, result.output
+    assert "Kept seed 0" in result.output
+
+
+def test_paper_and_quick_configs_load_and_build(store):
+    from avos.config import load_config
+    from avos.env import SearchVecEnv
+    from avos.training import TrainConfig, _make_model
+
+    for name, hidden, layers in (("configs/paper.yaml", 1536, 3), ("configs/quick.yaml", 256, 1)):
+        cfg = load_config(TrainConfig, name)
+        assert cfg.net.lstm_hidden == hidden and cfg.net.lstm_layers == layers
+    cfg = load_config(TrainConfig, "configs/quick.yaml")
+    env = SearchVecEnv(store, 2, config=cfg.env, seed=0)
+    model = _make_model(cfg, env, __import__("pathlib").Path("/tmp"), 0)
+    obs = env.reset()
+    action, state = model.predict(obs, None, np.ones(2, bool), deterministic=True)
+    assert action.shape == (2,) and state[0].shape == (1, 2, 256)
