@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-
 from avos.training import train
+
 from avos_cli.console import console, progress
 
 
@@ -35,8 +35,10 @@ def train_command(
 
         summary = train(config, store, run, set_, seeds, resume is not None, update)
     for r in summary["seeds"]:
-        console.print(f"  seed {r['seed']}: {r['steps']} steps in {r['minutes']:.1f} min, training-task success "
-                      f"{r['training_task_success']:.3f} (best validation {r['best_validation_success']:.3f})")  # fmt: skip
+        console.print(
+            f"  seed {r['seed']}: {r['steps']} steps in {r['minutes']:.1f} min, training-task success "
+            f"{r['training_task_success']:.3f} (best validation {r['best_validation_success']:.3f})"
+        )
     console.print(f"Kept seed {summary['kept_seed']}: [bold]{run / 'model.zip'}[/]")
 
 

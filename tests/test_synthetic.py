@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
 from avos.dataset import load_scan
 from avos.dataset.instances import TEST_OBJECTS, group_of, scan_name_of_image
 from avos.synthetic import appearance
 from avos.synthetic.scan import ScanSpec, generate_scan
 from avos.synthetic.world import PRESETS, world_specs
+from typer.testing import CliRunner
+
 from avos_cli.main import app
 
 MINI = ScanSpec(home=101, arrangement=1, difficulty="simple", seed=3, width=64, height=36, scale=0.6, spacing=0.6)

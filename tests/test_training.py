@@ -6,13 +6,13 @@ import json
 import numpy as np
 import pytest
 import torch
-from typer.testing import CliRunner
-
 from avos import AvosError
 from avos.env.synthetic import write_synthetic_store
 from avos.training import train
-from avos_cli.main import app
 from sb3_drqn import DRQN
+from typer.testing import CliRunner
+
+from avos_cli.main import app
 
 torch.set_num_threads(1)
 TINY = [

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 from pydantic import Field
+from sb3_drqn import DRQN
 from stable_baselines3.common.callbacks import BaseCallback
 
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
 from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
-from sb3_drqn import DRQN
 
 
 class NetSettings(Strict):
