@@ -75,11 +75,11 @@ def eval_command(
     for col in ("method", "group", "episodes", "success", "95% CI", "length", "SPL"):
         table.add_column(col, justify="right")
     for name, result in summary["methods"].items():
-        groups = [("all", result["all"])] + [
-            (f"{scenario}/{d}", r["all"])
-            for scenario, s in result["by"].items()
-            for d, r in [("all", s)] + list(s["by"].items())
-        ]
+        groups = [("all", result["all"])]
+        for scenario, s in result["by"].items():
+            groups.append((scenario.removeprefix("test_"), s["all"]))
+            if len(s["by"]) > 1:  # a scenario of one difficulty would repeat its row
+                groups += [(f"  {difficulty}", r["all"]) for difficulty, r in s["by"].items()]
         for group, r in groups:
             lo, hi = r["success_rate_ci"]
             table.add_row(name, group, str(r["episodes"]), _num(r["success_rate"]), f"{_num(lo)}–{_num(hi)}",

@@ -35,11 +35,12 @@ class BayesianConfig(Strict):
     margin: float = Field(2.5, ge=0)  # metres of grid beyond the camera positions, horizontally
     vertical_extent: float = Field(1.5, gt=0)  # metres of grid above and below the camera height
     surface_rate: float = Field(0.05, gt=0, le=1)  # chance an unobserved voxel is a surface (prior weight)
-    # a surface seen in the target's top box of confidence c: likelihood ratio
-    # miss_factor · exp(hit_gain · (c − hit_midpoint))
-    hit_gain: float = Field(8.0, gt=0)
-    hit_midpoint: float = Field(0.3, ge=0, le=1)  # a box of this confidence tells no more than a miss
-    miss_factor: float = Field(0.3, gt=0, le=1)  # a surface seen outside the target's box: P(miss | target)
+    # the sensor model is calibrated on the store's training scans: the likelihood ratio of a top box of
+    # confidence c, P(c | on the target) / P(c | elsewhere), from histograms of this many bins over [0, 1]
+    calibration_bins: int = Field(10, ge=1)
+    # a surface seen outside the target's top box: P(the top box is elsewhere | target in view);
+    # None: measured on the training scans
+    miss_factor: float | None = Field(None, gt=0, le=1)
     miss_range: float = Field(3.0, gt=0)  # metres within which a miss counts (farther objects go unseen)
     declare_mass: float = Field(0.4, gt=0, le=1)  # declare when the box's voxels hold this share of the mass
 

@@ -7,11 +7,12 @@ target lies on a surface), normalised so the whole grid sums to one. After each 
 
 1. the view's depth (a ``rays`` grid, plus a ``box_rays`` grid inside the target class's top box) is
    integrated into the map;
-2. surfaces seen outside the target class's top box within ``miss_range`` are multiplied by ``miss_factor``
-   (a miss: the chance the target is there yet unseen), all of them when the class has no box;
-3. surfaces seen inside the top box are multiplied by ``miss_factor * exp(hit_gain * (confidence -
-   hit_midpoint))``: a box of confidence ``hit_midpoint`` tells no more than a miss, a more confident one
-   raises its surfaces above the rest of the view, a less confident one lowers them further.
+2. surfaces seen inside the target class's top box are multiplied by the likelihood ratio of its confidence
+   c, ``P(c | the box is on the target) / P(c | it is not)``, measured on the store's training scans
+   (:class:`SensorModel`: a box holding the target is "declarable" there);
+3. surfaces seen outside the box within ``miss_range`` are multiplied by the miss factor, the chance that the
+   top box lies elsewhere while the target is in view (measured there too), all of them when the class has
+   no box.
 
 The planner declares when the surfaces seen inside the top box hold at least ``declare_mass`` of the
 probability; otherwise it takes the legal move whose next view, ray-cast through the current map from that
@@ -29,6 +30,10 @@ from avos.baselines.base import PolicyContext, legal_moves, target_confidence, t
 from avos.baselines.voxels import Camera, VoxelMap, box_grid, pixel_grid
 from avos.dataset import Scan
 from avos.env.rules import DECLARE
+from avos.store import FeatureStore
+
+# a measured miss factor is kept inside these, so one scan's oddities cannot make misses certain or void
+MISS_LIMITS = (0.05, 0.95)
 
 
 @dataclass(eq=False)
@@ -57,6 +62,47 @@ class ScanGeometry:
         return np.array([c.origin for c in self.cameras if c is not None]).reshape(-1, 3)
 
 
+@dataclass(frozen=True)
+class SensorModel:
+    """How a top box's confidence bears on where the target is.
+
+    Attributes
+    ----------
+    ratios
+        Float [bins]: the likelihood ratio of a confidence in each of ``bins`` equal bins of [0, 1].
+    miss
+        The factor of surfaces seen outside the target's top box.
+    """
+
+    ratios: np.ndarray
+    miss: float
+
+    @classmethod
+    def calibrate(cls, store: FeatureStore, bins: int, miss: float | None = None) -> SensorModel:
+        """Measure the model on the store's training scans (histograms with one pseudo-count per bin)."""
+        scans = list(store.splits.get("train", {}))
+        if not scans:
+            raise AvosError(f"{store.path}: no training scans to calibrate the bayesian sensor model on.")
+        on, off = np.zeros(bins), np.zeros(bins)
+        in_view = not_on = 0
+        for name in scans:
+            f = store.scan(name, verify=False)
+            conf = np.asarray(f.objects[..., 3])
+            has_box, declarable = np.asarray(f.objects[..., 2]) >= 0, np.asarray(f.declarable)
+            cells = np.minimum((conf * bins).astype(int), bins - 1)
+            on += np.bincount(cells[declarable], minlength=bins)
+            off += np.bincount(cells[has_box & ~declarable], minlength=bins)
+            seen = np.asarray(f.in_view)
+            in_view, not_on = in_view + seen.sum(), not_on + (seen & ~declarable).sum()
+        ratios = ((on + 1) / (on.sum() + bins)) / ((off + 1) / (off.sum() + bins))
+        measured = float(np.clip(not_on / max(in_view, 1), MISS_LIMITS[0], MISS_LIMITS[1]))
+        return cls(ratios=ratios, miss=measured if miss is None else miss)
+
+    def ratio(self, confidence: float) -> float:
+        """The likelihood ratio of a top box of this confidence."""
+        return float(self.ratios[min(int(confidence * len(self.ratios)), len(self.ratios) - 1)])
+
+
 class BayesianPolicy:
     """The voxel planner; needs the world (depth and camera poses) in the :class:`PolicyContext`."""
 
@@ -69,6 +115,7 @@ class BayesianPolicy:
         self.context = context
         self.config = context.config.bayesian
         self._geometry: dict[str, ScanGeometry] = {}
+        self.sensor = SensorModel.calibrate(context.store, self.config.calibration_bins, self.config.miss_factor)
 
     # -- episode ---------------------------------------------------------------------------------------
     def reset(self, info: dict, rng: np.random.Generator) -> None:
@@ -124,13 +171,13 @@ class BayesianPolicy:
             box_ends, _ = self._integrate(camera, depth, box_grid(box, c.box_rays))
             in_box = np.unique(np.concatenate([ends[inside], box_ends]))
             in_box = in_box[in_box >= 0]
-            confidence = target_confidence(obs, info)
-            self.belief[in_box] *= c.miss_factor * np.exp(c.hit_gain * (confidence - c.hit_midpoint))
+            self.belief[in_box] *= self.sensor.ratio(target_confidence(obs, info))
         else:
             inside = np.zeros(len(pixels), dtype=bool)
             in_box = np.zeros(0, dtype=np.int64)
         missed = np.setdiff1d(ends[~inside & (ends >= 0) & (lengths <= c.miss_range)], in_box)
-        self.belief[missed] *= c.miss_factor
+        self.belief[missed] *= self.sensor.miss
+        self.belief /= self.belief.max()  # only ratios matter; this keeps long products from underflowing
         weights = self.weights()
         self.box_mass = float(weights[in_box].sum() / weights.sum()) if has_box else 0.0
 

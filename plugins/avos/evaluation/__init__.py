@@ -1,5 +1,15 @@
-"""Evaluation: task lists, protocol runners and metrics (SPEC §5)."""
+"""Evaluation: task lists, protocol runners and metrics (SPEC §5).
 
+- :mod:`~avos.evaluation.tasks`: the 3-column task CSV and :func:`make_tasks`;
+- :mod:`~avos.evaluation.runner`: episodes of any method over a task list, in worker processes;
+- :mod:`~avos.evaluation.search`: the search protocol (Tables I, II), :func:`evaluate_search`;
+- :mod:`~avos.evaluation.subtasks`: exploration, approaching, termination, :func:`evaluate_subtask`;
+- :mod:`~avos.evaluation.metrics`: success rate, mean successful length, SPL, intervals;
+- :mod:`~avos.evaluation.agent`: the trained DRQN as method ``ours:RUN``.
+"""
+
+from avos.evaluation.search import evaluate_search
+from avos.evaluation.subtasks import evaluate_subtask
 from avos.evaluation.tasks import make_tasks, read_tasks, write_tasks
 
-__all__ = ["make_tasks", "read_tasks", "write_tasks"]
+__all__ = ["evaluate_search", "evaluate_subtask", "make_tasks", "read_tasks", "write_tasks"]

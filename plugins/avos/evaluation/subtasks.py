@@ -14,11 +14,13 @@ termination (Table IV). Each writes ``episodes.csv``, ``summary.json`` and, wher
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
 from avos.evaluation.metrics import wilson_interval
@@ -201,8 +203,6 @@ def evaluate_subtask(
     episode length (approaching always runs 10 actions, termination until the oracle stops).
     """
     if kind not in KINDS:
-        from avos import AvosError
-
         raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
     tables = check_tasks(store, tasks, where)
     run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
@@ -245,8 +245,6 @@ def _difficulties(rows: Sequence[dict]) -> list[str]:
 
 
 def _save(fig, path: Path) -> None:
-    import io
-
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
     write_bytes_atomic(path, buffer.getvalue())

@@ -1,0 +1,352 @@
+"""Tables I–IV of the paper (and the numbers of Fig. 5) from evaluation summaries, as Markdown and HTML.
+
+Rates are printed as in the paper (``.609``), lengths with one decimal; ``± h`` is half the width of the 95%
+interval the evaluation wrote (Wilson for rates, Student-t for lengths). The best success rate of each column
+(of each scenario block in Table I; of each row in Table IV, whose columns are the methods) is bold, ties
+included.
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from avos.report.inputs import (
+    EvalOutput,
+    Results,
+    difficulty_label,
+    difficulty_order,
+    method_label,
+    method_order,
+    proposal_label,
+    results_of,
+    scenario_label,
+    scenario_order,
+)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One table cell; ``value`` is the number that decides which cell is best (None: not a success rate)."""
+
+    text: str
+    value: float | None = None
+    bold: bool = False
+
+
+@dataclass
+class Table:
+    """A table with an optional top header row of groups spanning the data columns.
+
+    ``lead`` label columns come first; ``groups`` are (label, span) over the remaining columns; ``sources`` are
+    the evaluations whose CSVs hold the numbers.
+    """
+
+    key: str
+    title: str
+    columns: list[str]
+    rows: list[list[Cell]]
+    lead: int = 1
+    groups: list[tuple[str, int]] = field(default_factory=list)
+    sources: list[EvalOutput] = field(default_factory=list)
+
+
+# -- numbers -------------------------------------------------------------------------------------------
+def fmt_rate(x: float | None) -> str:
+    """A rate as in the paper: ``.609``; ``–`` when undefined."""
+    if x is None:
+        return "–"
+    text = f"{x:.3f}"
+    return text[1:] if text.startswith("0") else text
+
+
+def _half(ci) -> float | None:
+    lo, hi = ci if ci else (None, None)
+    if lo is None or hi is None or lo != lo or hi != hi:  # None or NaN
+        return None
+    return (hi - lo) / 2
+
+
+def rate_cell(x: float | None, ci) -> Cell:
+    """A success rate with ``± half-interval``."""
+    half = _half(ci)
+    text = fmt_rate(x) if half is None or x is None else f"{fmt_rate(x)} ± {fmt_rate(half)}"
+    return Cell(text, None if x is None else round(x, 3))
+
+
+def length_cell(x: float | None, ci) -> Cell:
+    """A mean length with one decimal and ``± half-interval``."""
+    if x is None:
+        return Cell("–")
+    half = _half(ci)
+    return Cell(f"{x:.1f}" if half is None else f"{x:.1f} ± {half:.1f}")
+
+
+def bold_best(cells: Sequence[Cell]) -> list[Cell]:
+    """``cells`` with the highest ``value`` bold (all of them when tied)."""
+    values = [c.value for c in cells if c.value is not None]
+    best = max(values) if values else None
+    return [Cell(c.text, c.value, c.value is not None and c.value == best) for c in cells]
+
+
+def bold_columns(rows: list[list[Cell]], start: int = 0) -> list[list[Cell]]:
+    """Bold the best rate in every column of ``rows`` (from column ``start``)."""
+    if not rows:
+        return rows
+    columns = [bold_best([row[j] for row in rows]) for j in range(start, len(rows[0]))]
+    return [row[:start] + [col[i] for col in columns] for i, row in enumerate(rows)]
+
+
+def _methods(results: Sequence[Results]) -> list[str]:
+    return method_order([m for r in results for m in r.methods])
+
+
+def _sources(results: Sequence[Results]) -> list[EvalOutput]:
+    return [o for r in results for o in r.sources]
+
+
+def _dig(result: dict | None, *keys: str) -> dict | None:
+    """``result["by"][k1]["by"][k2]...``, ``"all"`` taking the group's own summary; None where missing."""
+    for key in keys:
+        if result is None:
+            return None
+        result = result.get("all") if key == "all" else result.get("by", {}).get(key)
+    return result
+
+
+def _scenarios(search: Sequence[Results]) -> list[str]:
+    return scenario_order(s for r in search for m in r.methods.values() for s in m.get("by", {}))
+
+
+# -- Table I and II: search ----------------------------------------------------------------------------
+def search_cells(result: dict | None) -> list[Cell]:
+    """Success rate and mean length of successful episodes of one search group (``{"success_rate", ...}``)."""
+    if result is None:
+        return [Cell("–"), Cell("–")]
+    return [
+        rate_cell(result["success_rate"], result["success_rate_ci"]),
+        length_cell(result["mean_success_length"], result["mean_success_length_ci"]),
+    ]
+
+
+def table_one(outputs: Sequence[EvalOutput]) -> Table | None:
+    """Table I: search success and successful length per scenario and method, one column pair per proposal type."""
+    search = results_of(outputs, "search")
+    if not search:
+        return None
+    methods = _methods(search)
+    rows = []
+    for scenario in _scenarios(search):
+        block = []
+        for method in methods:
+            cells = [Cell(scenario_label(scenario) if not block else ""), Cell(method_label(method, methods))]
+            for r in search:
+                cells += search_cells(_dig(r.methods.get(method), scenario, "all"))
+            block.append(cells)
+        rows += bold_columns(block, start=2)
+    return Table(
+        key="table1",
+        title="Table I. Object search success rate and length of successful episodes. Best success in bold.",
+        columns=["Scenario", "Method"] + ["Success rate", "Length of successful episodes"] * len(search),
+        rows=rows,
+        lead=2,
+        groups=[(proposal_label(r.proposals), 2) for r in search],
+        sources=_sources(search),
+    )
+
+
+def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
+    """Table II: search success (SR) and length per difficulty, one table per scenario (the paper shows the new
+    object arrangement), column pairs per proposal type and difficulty."""
+    search = results_of(outputs, "search")
+    methods = _methods(search)
+    tables = []
+    for scenario in _scenarios(search):
+        columns = []  # (results, difficulty)
+        for r in search:
+            found = [d for m in r.methods.values() for d in (_dig(m, scenario) or {}).get("by", {})]
+            columns += [(r, d) for d in difficulty_order(found)]
+        if not columns:
+            continue
+        rows = []
+        for method in methods:
+            cells = [Cell(method_label(method, methods))]
+            for r, d in columns:
+                cells += search_cells(_dig(r.methods.get(method), scenario, d, "all"))
+            rows.append(cells)
+        tables.append(
+            Table(
+                key=f"table2_{scenario}",
+                title="Table II. Search success rate (SR) and length of successful episodes "
+                f"({scenario_label(scenario).lower()} scenario). Best success rates in bold.",
+                columns=["Method"] + ["SR", "Length"] * len(columns),
+                rows=bold_columns(rows, start=1),
+                groups=[(f"{proposal_label(r.proposals)} · {difficulty_label(d)}", 2) for r, d in columns],
+                sources=_sources(search),
+            )
+        )
+    return tables
+
+
+# -- Table III: exploration ----------------------------------------------------------------------------
+def table_three(outputs: Sequence[EvalOutput]) -> Table | None:
+    """Table III: exploration success within the budget per difficulty (and over all), per proposal type."""
+    explore = results_of(outputs, "exploration")
+    if not explore:
+        return None
+    methods = _methods(explore)
+    columns, groups = [], []  # (results, group); (label, span)
+    for r in explore:
+        found = difficulty_order(g for m in r.methods.values() for g in m if g != "all")
+        columns += [(r, d) for d in found] + [(r, "all")]
+        groups.append((proposal_label(r.proposals), len(found) + 1))
+    rows = []
+    for method in methods:
+        cells = [Cell(method_label(method, methods))]
+        for r, group in columns:
+            g = r.methods.get(method, {}).get(group)
+            cells.append(rate_cell(g["success_rate"], g["ci"]) if g else Cell("–"))
+        rows.append(cells)
+    budgets = sorted({b for r in explore for b in r.budgets}, key=str)
+    return Table(
+        key="table3",
+        title=f"Table III. Exploration success rate within {', '.join(map(str, budgets))} actions w.r.t. difficulty.",
+        columns=["Method"] + ["All" if g == "all" else difficulty_label(g) for _, g in columns],
+        rows=bold_columns(rows, start=1),
+        groups=groups,
+        sources=_sources(explore),
+    )
+
+
+# -- Table IV: termination -----------------------------------------------------------------------------
+def table_four(outputs: Sequence[EvalOutput]) -> Table | None:
+    """Table IV: active termination success, one row per proposal type, one column per method (best bold per
+    row)."""
+    term = results_of(outputs, "termination")
+    if not term:
+        return None
+    methods = _methods(term)
+    rows = []
+    for r in term:
+        cells = [
+            rate_cell(r.methods[m]["all"]["success_rate"], r.methods[m]["all"]["ci"]) if m in r.methods else Cell("–")
+            for m in methods
+        ]
+        rows.append([Cell(proposal_label(r.proposals))] + bold_best(cells))
+    return Table(
+        key="table4",
+        title="Table IV. Success rate in active termination. Best in bold.",
+        columns=["Object proposals"] + [method_label(m, methods) for m in methods],
+        rows=rows,
+        sources=_sources(term),
+    )
+
+
+# -- Fig. 5 in numbers ---------------------------------------------------------------------------------
+def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
+    """The numbers of Fig. 5: per method (the agent's successful and unsuccessful cases apart), the tasks
+    starting below 0.5 confidence, their share and the mean confidence at the start and after the last action."""
+    approach = results_of(outputs, "approaching")
+    if not approach:
+        return None
+    methods = _methods(approach)
+    rows = []
+    for r in approach:
+        suffix = f" ({proposal_label(r.proposals)})" if len(approach) > 1 else ""
+        for method in (m for m in methods if m in r.methods):
+            result = r.methods[method]
+            parts = ("all", "successful", "unsuccessful") if method.startswith("ours:") else ("all",)
+            for part in parts:
+                p = result[part]
+                curve = p["mean_confidence"] or [None]
+                share = result.get("share_successful")
+                if share is not None and part == "unsuccessful":
+                    share = 1 - share
+                rows.append(
+                    [
+                        Cell(method_label(method, methods) + suffix if part == "all" else ""),
+                        Cell(part),
+                        Cell(str(p["episodes"])),
+                        Cell("" if part == "all" else fmt_rate(share)),
+                        Cell(fmt_rate(curve[0])),
+                        Cell(fmt_rate(curve[-1])),
+                    ]
+                )
+    return Table(
+        key="fig5_numbers",
+        title="Fig. 5 in numbers: the tasks whose initial target confidence is below 0.5.",
+        columns=["Method", "Cases", "Tasks", "Share", "Confidence at start", "after the last action"],
+        rows=rows,
+        lead=2,
+        sources=_sources(approach),
+    )
+
+
+def all_tables(outputs: Sequence[EvalOutput]) -> list[Table]:
+    """Every table the outputs can fill, in the paper's order."""
+    tables = [table_one(outputs), *table_two(outputs), table_three(outputs), approaching_table(outputs)]
+    return [t for t in [*tables, table_four(outputs)] if t is not None]
+
+
+# -- rendering -----------------------------------------------------------------------------------------
+def _header(table: Table) -> list[str]:
+    """One header line for Markdown: group and column names joined."""
+    names = list(table.columns[: table.lead])
+    j = table.lead
+    for label, span in table.groups:
+        names += [f"{label} · {c}" for c in table.columns[j : j + span]]
+        j += span
+    return names + table.columns[j:]
+
+
+def to_markdown(table: Table, links: dict) -> str:
+    """The table as GitHub Markdown, its title above and links to its CSVs below (``links``: folder → href)."""
+
+    def cell(c: Cell) -> str:
+        text = c.text.replace("|", "\\|")
+        return f"**{text}**" if c.bold else text
+
+    header = _header(table)
+    lines = [f"**{table.title}**", "", "| " + " | ".join(header) + " |"]
+    lines.append("|" + "|".join([":--"] * table.lead + ["--:"] * (len(header) - table.lead)) + "|")
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in table.rows]
+    lines += ["", "Data: " + _links(table, links, markdown=True)]
+    return "\n".join(lines) + "\n"
+
+
+def to_html(table: Table, links: dict) -> str:
+    """The table as an HTML ``<table>`` with a caption, grouped headers and links to its CSVs."""
+    e = html.escape
+    out = [f'<table id="{e(table.key)}">', f"<caption>{e(table.title)}</caption>", "<thead>"]
+    if table.groups:
+        out.append("<tr>" + "".join(f'<th rowspan="2">{e(c)}</th>' for c in table.columns[: table.lead]))
+        out[-1] += "".join(f'<th colspan="{span}">{e(label)}</th>' for label, span in table.groups) + "</tr>"
+        out.append("<tr>" + "".join(f"<th>{e(c)}</th>" for c in table.columns[table.lead :]) + "</tr>")
+    else:
+        out.append("<tr>" + "".join(f"<th>{e(c)}</th>" for c in table.columns) + "</tr>")
+    out.append("</thead><tbody>")
+    for row in table.rows:
+        tds = []
+        for j, c in enumerate(row):
+            text = f"<b>{e(c.text)}</b>" if c.bold else e(c.text)
+            tds.append(f'<td class="{"label" if j < table.lead else "num"}">{text}</td>')
+        out.append("<tr>" + "".join(tds) + "</tr>")
+    out.append("</tbody></table>")
+    out.append(f'<p class="data">Data: {_links(table, links, markdown=False)}</p>')
+    return "\n".join(out) + "\n"
+
+
+def _links(table: Table, links: dict, markdown: bool) -> str:
+    parts = []
+    for o in table.sources:
+        name = f"{o.protocol}, {proposal_label(o.proposals)}"
+        href = links.get(o.folder)
+        if href is None:
+            parts.append(f"{name} (episodes.csv missing in {o.folder})" if markdown else html.escape(
+                f"{name} (episodes.csv missing in {o.folder})"))  # fmt: skip
+        elif markdown:
+            parts.append(f"[{name}]({href})")
+        else:
+            parts.append(f'<a href="{html.escape(href)}">{html.escape(name)}</a>')
+    return ", ".join(parts) or "none"
