@@ -33,9 +33,9 @@ bench_app = typer.Typer(cls=AvosGroup, help="Speed benchmarks (medians over repe
 app.add_typer(bench_app, name="bench")
 
 # Each command group is a module with `register(app, bench_app)`.
-from avos_cli import baselines, bench_drqn, bench_env, evaluate, perception, report, train, world  # noqa: E402
+from avos_cli import baselines, bench_drqn, bench_env, demo, evaluate, perception, report, train, world  # noqa: E402
 
-for group in (world, perception, train, evaluate, baselines, bench_drqn, bench_env, report):
+for group in (world, perception, train, evaluate, baselines, report, demo, bench_drqn, bench_env):
     group.register(app, bench_app)
 
 if __name__ == "__main__":

@@ -18,13 +18,11 @@ def train_classifier(
     out: Path = typer.Option(
         ..., help="Classifier file to write (an accuracy report goes beside it as FILE.eval.json)."
     ),
-    products: Path = typer.Option(
-        None, help="Product images <instance name>/*.png [default: WORLD/products]."
-    ),
+    products: Path = typer.Option(None, help="Product images <instance name>/*.png [default: WORLD/products]."),
     seed: int = typer.Option(0, help="Seed of the augmentation, initialisation and batch order."),
     samples: int = typer.Option(30000, help="Synthetic training crops per draw."),
     epochs: int = typer.Option(8, help="Passes over the training crops."),
-    eval_images: int = typer.Option(400, help="Test-scan images per scan to measure accuracy on (0: all)."),
+    eval_images: int = typer.Option(0, help="Test-scan images per scan to measure accuracy on (0: all)."),
 ) -> None:
     """Train the instance classifier on product images only, then report top-1 on test-scan GT crops."""
     from avos.dataset.world import open_world
@@ -37,7 +35,10 @@ def train_classifier(
     opened = open_world(world)
     with progress() as bar:
         task = bar.add_task("training", total=epochs, status="")
-        report = lambda stage, done, total: bar.update(task, completed=done)  # noqa: E731
+
+        def report(stage: str, done: int, total: int) -> None:
+            bar.update(task, completed=done, status=stage)
+
         classifier = train_classifier(
             products or opened.root / "products", opened, out, seed, samples, epochs, report=report
         )

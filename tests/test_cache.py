@@ -107,9 +107,9 @@ def test_not_a_world_is_refused(tmp_path, classifier_file):  # noqa: F811
 
 
 def test_killed_run_restarts_to_identical_output(world_dir, classifier_file, tmp_path):  # noqa: F811
-    """Kill a run after its first scan, restart it: the same bytes as an uninterrupted run."""
+    """Kill a run after its first scan, restart it: the same bytes as an uninterrupted run on two workers."""
     whole, resumed = tmp_path / "whole", tmp_path / "resumed"
-    cache_features(CacheJob(str(world_dir), "gt", str(classifier_file), str(whole)))
+    cache_features(CacheJob(str(world_dir), "gt", str(classifier_file), str(whole)), workers=2)
     script = (
         "import sys; from avos.perception.cache import CacheJob, cache_features; "
         "cache_features(CacheJob(sys.argv[1], 'gt', sys.argv[2], sys.argv[3]))"
@@ -132,9 +132,7 @@ def test_killed_run_restarts_to_identical_output(world_dir, classifier_file, tmp
 def test_selective_search_store_is_reproducible(world_dir, classifier_file, tmp_path):  # noqa: F811
     first, second = tmp_path / "a", tmp_path / "b"
     for out in (first, second):
-        cache_features(
-            CacheJob(str(world_dir), "selective-search", str(classifier_file), str(out)), scans=[SCANS[2]]
-        )
+        cache_features(CacheJob(str(world_dir), "selective-search", str(classifier_file), str(out)), scans=[SCANS[2]])
     assert tree_digest(first) == tree_digest(second)
     features = open_store(first, proposals="selective-search").scan(SCANS[2])
     assert features.manifest["settings"]["max_proposals"] == 300
@@ -145,9 +143,7 @@ def test_proposals_file_store(world_dir, classifier_file, tmp_path):  # noqa: F8
     scan = open_world(world_dir).scan("Home_002_1")
     boxes = {name: [[0, 0, 40, 40], [10, 10, 90, 60]] for name in scan.image_names}
     (tmp_path / "p.json").write_text(json.dumps(boxes))
-    job = CacheJob(
-        str(world_dir), "file", str(classifier_file), str(tmp_path / "s"), str(tmp_path / "p.json")
-    )
+    job = CacheJob(str(world_dir), "file", str(classifier_file), str(tmp_path / "s"), str(tmp_path / "p.json"))
     with pytest.raises(AvosError, match="no proposals for image"):  # the other scans are not listed
         cache_features(job)
     cache_features(job, scans=["Home_002_1"])
@@ -178,10 +174,8 @@ def test_cli_train_and_cache(world_dir, tmp_path):  # noqa: F811
     accuracy = json.loads(Path(f"{model}.eval.json").read_text())["accuracy"]
     assert accuracy["all"]["n"] > 0
     args = ["cache-features", "--world", str(world_dir), "--proposals", "gt", "--classifier", str(model)]
-    result = runner.invoke(app, [*args, "--out", str(tmp_path / "store"), "--workers", "2"])
+    result = runner.invoke(app, [*args, "--out", str(tmp_path / "store"), "--workers", "1"])
     assert result.exit_code == 0, result.output
     assert open_store(tmp_path / "store").scan_names() == list(SCANS)
-    result = runner.invoke(
-        app, [*args[:-2], "--classifier", str(tmp_path / "none.pt"), "--out", str(tmp_path / "x")]
-    )
+    result = runner.invoke(app, [*args[:-2], "--classifier", str(tmp_path / "none.pt"), "--out", str(tmp_path / "x")])
     assert result.exit_code == 2 and "classifier file not found" in result.output

@@ -90,9 +90,7 @@ def fabricate_scan(root: Path, home: int, number: int, seed: int, positions: int
         image_names=names,
         moves=moves,
         boxes=boxes,
-        world_pos_mm=np.stack(
-            [np.repeat(np.arange(positions) * 400.0, 12), np.full(n, 1000.0), np.zeros(n)], 1
-        ),
+        world_pos_mm=np.stack([np.repeat(np.arange(positions) * 400.0, 12), np.full(n, 1000.0), np.zeros(n)], 1),
         directions=np.stack([np.cos(heading), np.zeros(n), np.sin(heading)], 1),
         intrinsics=(W, H, 100.0, 100.0, W / 2 - 0.5, H / 2 - 0.5),
         present_names=[INSTANCE_NAMES[i - 1] for i in INSTANCES],
@@ -185,9 +183,7 @@ def test_proposals_file_json_and_npz(tmp_path):
     np.savez(tmp_path / "p.npz", **{name: np.array([[1, 2, 3, 4]], np.float32)})
     from_json = make_proposer("file", tmp_path / "p.json")
     np.testing.assert_array_equal(from_json(name, None, None), [[1, 2, 3, 4], [5, 6, 7, 8]])
-    np.testing.assert_array_equal(
-        make_proposer("file", tmp_path / "p.npz")(name[:-4], None, None), [[1, 2, 3, 4]]
-    )
+    np.testing.assert_array_equal(make_proposer("file", tmp_path / "p.npz")(name[:-4], None, None), [[1, 2, 3, 4]])
     with pytest.raises(AvosError, match="no proposals for image"):
         from_json(image_name(0, 1, 1, 2) + ".jpg", None, None)
 

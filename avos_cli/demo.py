@@ -1,0 +1,112 @@
+"""`avos demo`: the whole pipeline on the embedded synthetic world, stage by stage, resumable.
+
+Each stage is one ordinary avos command (the same code, flags and progress bars a user gets); a stage that
+finished leaves ``DEMO/stages/<name>.done`` and is skipped when the demo runs again. A stage that was interrupted
+starts again from a clean folder, and every stage is seeded and step-bounded (never time-bounded), so a demo killed
+at any point and run again ends with the same report as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import typer
+import typer.main
+from avos.fileio import write_text_atomic
+
+from avos_cli.console import console
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+
+# (world preset, training config, training steps per agent, search starts per pair, approach starts, repeats)
+PROFILES = {
+    "full": ("small", "quick.yaml", 60_000, 20, 10, 3),
+    "fast": ("tiny", "ci.yaml", 3_000, 5, 4, 2),
+}
+
+
+def demo_stages(out: Path, fast: bool, seed: int, workers: int) -> list[tuple[str, list[str], Path | None]]:
+    """The demo's stages: (name, avos command line, the folder or file the stage writes)."""
+    preset, config, steps, per_search, per_approach, repeats = PROFILES["fast" if fast else "full"]
+    world, clf = out / "world", out / "classifier.pt"
+    stores = {"ss": out / "stores" / "selective-search", "gt": out / "stores" / "gt"}
+    tasks = {"search": out / "tasks" / "search.csv", "approach": out / "tasks" / "approach.csv"}
+    runs = {p: out / "runs" / p for p in stores}
+    evals = out / "eval"
+    pool = ["--workers", str(workers)]
+    common = ["--seed", str(seed), "--repeats-random", str(repeats), *pool]
+    stages: list[tuple[str, list[str], Path | None]] = [
+        ("world", ["make-world", "--preset", preset, "--out", str(world), "--seed", str(seed)] + pool, None),
+        ("classifier", ["train-classifier", "--products", str(world / "products"), "--world", str(world)]
+         + ["--out", str(clf)], clf),
+    ]  # fmt: skip
+    for p, proposals in (("gt", "gt"), ("ss", "selective-search")):
+        args = ["cache-features", "--world", str(world), "--proposals", proposals, "--classifier", str(clf)]
+        stages.append(("features-" + p, args + ["--out", str(stores[p])] + pool, None))
+    for kind, per_pair in (("search", per_search), ("approach", per_approach)):
+        args = ["make-tasks", "--world", str(world), "--kind", kind, "--per-pair", str(per_pair)]
+        stages.append(("tasks-" + kind, args + ["--seed", str(seed), "--out", str(tasks[kind])], tasks[kind]))
+    for p in stores:
+        settings = [f"train.total_steps={steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
+        args = ["train", "--config", str(CONFIGS / config), "--store", str(stores[p]), "--out", str(runs[p])]
+        stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)], runs[p]))
+    for p in stores:
+        folder = evals / f"search-{p}"
+        methods = _methods([f"ours:{runs[p]}", "random", "random-threshold", "bayesian"])
+        args = ["eval", "--store", str(stores[p]), "--tasks", str(tasks["search"]), *methods]
+        stages.append(("eval-" + p, args + ["--out", str(folder), *common], folder))
+    subtasks = [
+        ("exploration", "gt", "search", [f"ours:{runs['gt']}", "bayesian", "random-unvisited", "rotating"]),
+        ("approaching", "ss", "approach", [f"ours:{runs['ss']}", "random", "forward"]),
+        ("termination", "ss", "approach", [f"ours:{runs['ss']}", "bayesian", "certainty-threshold", "random"]),
+        ("termination", "gt", "approach", [f"ours:{runs['gt']}", "bayesian", "certainty-threshold", "random"]),
+    ]
+    for kind, p, task_kind, methods in subtasks:
+        folder = evals / f"{kind}-{p}"
+        args = ["eval-subtasks", "--kind", kind, "--store", str(stores[p]), "--tasks", str(tasks[task_kind])]
+        stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common], folder))
+    stages.append(("report", ["report", str(evals), "--out", str(out / "report")], out / "report"))
+    return stages
+
+
+def _methods(methods: list[str]) -> list[str]:
+    return [a for m in methods for a in ("--method", m)]
+
+
+def demo_command(
+    out: Path = typer.Option(Path("avos-demo"), "--out", help="Demo folder (world, stores, runs, eval, report)."),
+    fast: bool = typer.Option(False, "--fast", help="The tiny world and tiny agents: a check in minutes."),
+    seed: int = typer.Option(0, help="Fixes every stage."),
+    workers: int = typer.Option(2, help="Worker processes for the parallel stages."),
+) -> None:
+    """The main job: make-world → train-classifier → cache-features → train → eval → eval-subtasks → report."""
+    from avos_cli.main import app  # the demo runs the app's own commands
+
+    command = typer.main.get_command(app)
+    done_dir = out / "stages"
+    done_dir.mkdir(parents=True, exist_ok=True)
+    console.print(f"avos demo ({'fast' if fast else 'full'}) in [bold]{out}[/]")
+    stages = demo_stages(out, fast, seed, workers)
+    started = time.monotonic()
+    for k, (name, args, product) in enumerate(stages, start=1):
+        marker = done_dir / f"{name}.done"
+        if marker.is_file():
+            console.print(f"[dim]stage {k}/{len(stages)} {name}: done before, kept[/]")
+            continue
+        console.rule(f"stage {k}/{len(stages)}: {name}")
+        if product is not None and product.exists():  # left by an interrupted run: start it clean
+            shutil.rmtree(product) if product.is_dir() else product.unlink()
+        stage_start = time.monotonic()
+        status = command.main(args, prog_name="avos", standalone_mode=False)
+        if status:  # the stage printed its error; stop here, its marker unwritten
+            raise typer.Exit(status)
+        write_text_atomic(marker, f"{time.monotonic() - stage_start:.1f} s\n")
+    console.print(f"Demo finished in {(time.monotonic() - started) / 60:.1f} min.")
+    console.print(f"Report: [bold]{out / 'report' / 'report.html'}[/]")
+
+
+def register(app: typer.Typer, bench: typer.Typer) -> None:
+    """Add this group's commands to the app."""
+    app.command("demo")(demo_command)
