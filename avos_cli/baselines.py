@@ -62,7 +62,9 @@ def bench_bayesian_command(
     with tempfile.TemporaryDirectory() as tmp:
         if store is None:
             with console.status("writing a perfect-classifier GT store"):
-                store = write_oracle_store(opened, Path(tmp) / "store", [scan])
+                # the training scans too: the planner calibrates its sensor model on them
+                scans = list(dict.fromkeys([*opened.split("train"), scan]))
+                store = write_oracle_store(opened, Path(tmp) / "store", scans)
         with console.status(f"planning {episodes} episodes in {scan}"):
             times = bench_bayesian(opened, store, scan, episodes, seed, settings)
     table = Table("scan", "images", "voxels", "steps", "median ms", "CPU ms", "p90 ms", title="one planning step")

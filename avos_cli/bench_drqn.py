@@ -9,7 +9,7 @@ from avos_cli.console import console, progress
 
 
 def drqn_cartpole(
-    steps: int = typer.Option(30_000, help="Environment steps each algorithm trains for."),
+    steps: int = typer.Option(50_000, help="Environment steps each algorithm trains for."),
     seed: list[int] = typer.Option([0], help="Seed (repeat the option for several); both algorithms get each."),
     eval_every: int = typer.Option(10_000, help="Evaluate every this many steps."),
     episodes: int = typer.Option(20, help="Greedy episodes per evaluation."),
@@ -30,12 +30,14 @@ def drqn_cartpole(
 
                 results.append(run(algorithm, steps, s, eval_every, episodes, on_eval=show))
     table = Table(title=f"CartPole-v1 without velocities, {steps} steps, mean over {episodes} episodes")
-    for column in ("algorithm", "seed", "steps", "mean reward", "≥450 at step", "train s"):
+    for column in ("algorithm", "seed", "steps", "mean reward", "best eval (step)", "≥450 at step", "train s"):
         table.add_column(column)
     for r in results:
         solved = "-" if r.solved_at is None else str(r.solved_at)
         reward = f"{r.mean_reward:.1f} ± {r.std_reward:.1f}"
-        table.add_row(r.algorithm, str(r.seed), str(r.steps), reward, solved, f"{r.train_seconds:.1f}")
+        best_step, best = max(r.curve, key=lambda point: point[1])
+        row = (r.algorithm, str(r.seed), str(r.steps), reward, f"{best:.1f} ({best_step})", solved)
+        table.add_row(*row, f"{r.train_seconds:.1f}")
     console.print(table)
 
 

@@ -89,7 +89,7 @@ class SensorModel:
             f = store.scan(name, verify=False)
             conf = np.asarray(f.objects[..., 3])
             has_box, declarable = np.asarray(f.objects[..., 2]) >= 0, np.asarray(f.declarable)
-            cells = np.minimum((conf * bins).astype(int), bins - 1)
+            cells = confidence_bin(conf, bins)
             on += np.bincount(cells[declarable], minlength=bins)
             off += np.bincount(cells[has_box & ~declarable], minlength=bins)
             seen = np.asarray(f.in_view)
@@ -100,7 +100,12 @@ class SensorModel:
 
     def ratio(self, confidence: float) -> float:
         """The likelihood ratio of a top box of this confidence."""
-        return float(self.ratios[min(int(confidence * len(self.ratios)), len(self.ratios) - 1)])
+        return float(self.ratios[confidence_bin(np.array(confidence), len(self.ratios))])
+
+
+def confidence_bin(confidence: np.ndarray, bins: int) -> np.ndarray:
+    """The histogram bin of each confidence, computed in float32 as stored (so 0.9 is in bin 9 of 10)."""
+    return np.minimum((np.asarray(confidence, np.float32) * np.float32(bins)).astype(np.int64), bins - 1)
 
 
 class BayesianPolicy:
@@ -132,10 +137,8 @@ class BayesianPolicy:
         if self.wants_to_declare(obs, info):
             return DECLARE
         here = self.features.image_index(info["image"])
-        weights = self.weights()
-        occupied = self.map.occupied()
         moves = legal_moves(obs)
-        scores = np.array([self._view_mass(int(self.features.moves[here, a - 1]), weights, occupied) for a in moves])
+        scores = np.array([self._view_mass(int(self.features.moves[here, a - 1])) for a in moves])
         best = moves[scores >= scores.max() * (1 - 1e-9)]
         return int(self.rng.choice(best))
 
@@ -144,10 +147,16 @@ class BayesianPolicy:
         return self.box_mass >= self.config.declare_mass
 
     # -- belief ----------------------------------------------------------------------------------------
-    def weights(self) -> np.ndarray:
-        """Float [voxels]: unnormalised probability that the target is in each voxel."""
-        surface = np.where(self.map.occupied(), 1.0, np.where(self.map.passes > 0, 0.0, self.config.surface_rate))
+    def weights(self, occupied: np.ndarray) -> np.ndarray:
+        """Float [voxels]: unnormalised probability that the target is in each voxel, given the map's
+        ``occupied`` voxels."""
+        surface = np.where(occupied, 1.0, np.where(self.map.passes > 0, 0.0, self.config.surface_rate))
         return self.belief * surface
+
+    def _settle(self) -> None:
+        """Keep the map's surfaces and the voxel weights of this step, for its ray casts."""
+        self._occupied = self.map.occupied()
+        self._weights = self.weights(self._occupied)
 
     def observe(self, obs: dict, info: dict) -> None:
         """Integrate the current view and its evidence about the target (once per step)."""
@@ -160,6 +169,7 @@ class BayesianPolicy:
         camera = self.geometry.cameras[local]
         if camera is None:  # an image without a pose (real AVD): nothing to place in the map
             self.box_mass = 0.0
+            self._settle()
             return
         box = np.asarray(self.features.top_boxes[local, target_row(info)], dtype=np.float64)
         has_box = bool(box[0] >= 0)
@@ -178,8 +188,8 @@ class BayesianPolicy:
         missed = np.setdiff1d(ends[~inside & (ends >= 0) & (lengths <= c.miss_range)], in_box)
         self.belief[missed] *= self.sensor.miss
         self.belief /= self.belief.max()  # only ratios matter; this keeps long products from underflowing
-        weights = self.weights()
-        self.box_mass = float(weights[in_box].sum() / weights.sum()) if has_box else 0.0
+        self._settle()
+        self.box_mass = float(self._weights[in_box].sum() / self._weights.sum()) if has_box else 0.0
 
     def _integrate(self, camera: Camera, depth: np.ndarray, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Integrate the depth rays through ``pixels``; their end voxels and lengths (metres)."""
@@ -190,13 +200,14 @@ class BayesianPolicy:
         lengths = depth[rows, cols].astype(np.float64) * stretch
         return self.map.integrate(camera.origin, directions, lengths), lengths
 
-    def _view_mass(self, image: int, weights: np.ndarray, occupied: np.ndarray) -> float:
-        """The probability (unnormalised) that the view from store image ``image`` would see."""
+    def _view_mass(self, image: int) -> float:
+        """The probability (unnormalised) that the view from store image ``image`` would see in the map of
+        this step's :meth:`observe`."""
         camera = self.geometry.cameras[image]
         if camera is None:
             return 0.0
         directions, _ = camera.rays(self.geometry.cast_pixels)
-        return float(weights[self.map.cast(camera.origin, directions, occupied)].sum())
+        return float(self._weights[self.map.cast(camera.origin, directions, self._occupied)].sum())
 
     def _scan_geometry(self, scan: str) -> ScanGeometry:
         if scan not in self._geometry:

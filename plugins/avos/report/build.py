@@ -97,16 +97,13 @@ def episode_blocks(outputs, out: Path, episodes, on_progress) -> list[Block]:
     if episodes is False:
         return []
     if episodes is None or episodes is True:
-        search = [o for o in outputs if o.protocol == "search"]
-        if not search:
-            return [Block("p", "No episode is drawn: none of the inputs is an `avos eval` (search) output.")]
         try:
-            episodes = choose_episode(search[0])
+            episodes = choose_episode(outputs)
         except AvosError as exc:
-            return [Block("p", f"No episode is drawn: {exc}")]
+            return [Block("p", f"No episode is drawn: {str(exc).rstrip('.')}.")]
     if not isinstance(episodes, EpisodeChoice):
         raise AvosError(f"episodes: expected an EpisodeChoice, None or False, got {type(episodes).__name__}.")
-    played, skipped = replay(episodes, on_progress)
+    played, notes = replay(episodes, on_progress)
     names = list(episodes.methods)
     t = episodes.task
     where = f"{t.target} in {t.scan}, from {t.start} (task {episodes.index} of {episodes.store})"
@@ -118,10 +115,9 @@ def episode_blocks(outputs, out: Path, episodes, on_progress) -> list[Block]:
                                                f"searching for {where}, its last pose."))  # fmt: skip
         for e, gif in zip(played, gifs, strict=True):
             outcome = "success" if e.success else ("wrong declaration" if e.declared else "no declaration")
-            blocks.append(Block("image", gif, f"{method_label(e.method, names)}: {e.steps} actions, {outcome}."))
-    for method, why in skipped.items():
-        blocks.append(Block("p", f"{method_label(method, names)}: not drawn ({why})"))
-    return blocks
+            actions = f"{e.steps} action" + ("s" if e.steps != 1 else "")
+            blocks.append(Block("image", gif, f"{method_label(e.method, names)}: {actions}, {outcome}."))
+    return blocks + [Block("p", note) for note in notes]
 
 
 def report_blocks(outputs, out: Path, episodes, on_progress) -> list[Block]:
@@ -213,9 +209,9 @@ def build_report(
     out
         The report folder: ``report.md``, ``report.html``, the PNGs and GIFs, ``data/*.csv``.
     episodes
-        Which episode to draw (snapshot and one GIF per method): None picks one from the first search
-        output (:func:`avos.report.episodes.choose_episode`; a note replaces it when its store is gone),
-        False draws none.
+        Which episode to draw (snapshot and one GIF per method): None picks one from the search outputs
+        (:func:`avos.report.episodes.choose_episode`; a note replaces it when their store is gone), False
+        draws none.
     on_progress
         Called with (methods replayed, methods) while the episodes are drawn.
     """

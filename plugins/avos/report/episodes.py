@@ -21,9 +21,10 @@ from avos import AvosError
 from avos.env import EnvConfig, SearchEnv, Task
 from avos.evaluation.runner import check_tasks, make_method
 from avos.fileio import write_bytes_atomic
-from avos.report.inputs import EvalOutput
+from avos.report.inputs import EvalOutput, method_order
 
-GIF_WIDTH = 480  # frames are halved (960 px wide) to keep the inlined page small
+GIF_WIDTH = 400  # frames are shrunk (from 960 px wide) and thinned to keep the inlined page small
+GIF_FRAMES = 48  # at most; a longer episode shows evenly spaced poses, its start and end included
 FRAME_MS, LAST_FRAME_MS = 300, 2000
 
 
@@ -55,81 +56,115 @@ class Episode:
     success: bool
 
 
-def choose_episode(output: EvalOutput) -> EpisodeChoice:
-    """The search task to draw from an ``avos eval`` output: the shortest success of the first method (the
-    agent where it ran) that starts without the target in view; failing that, any success; else the first task.
+def _first_repeats(output: EvalOutput) -> list[dict]:
+    if output.csv is None:
+        raise AvosError(f"{output.folder}: no episodes.csv to choose an episode from; rerun `avos eval`.")
+    with open(output.csv, newline="", encoding="utf-8") as fh:
+        return [r for r in csv.DictReader(fh) if r["repeat"] == "0"]
+
+
+def _task_key(row: dict) -> tuple:
+    return row["task"], row["scan"], row["object"], row["start"]
+
+
+def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
+    """The search task to draw, from ``avos eval`` outputs.
+
+    The lead output is the first holding the agent (else the first); its task is the success of median length
+    of its first method (the agent where it ran) among those starting without the target in view; failing
+    that, among its successes; then among any method's successes; else among all its episodes. Other outputs
+    on the same store and proposals whose CSV holds the same task at the same index add their methods, so
+    every method's GIF shows the same task.
 
     Raises
     ------
     AvosError
-        When the output has no episodes.csv or its store is not on disk.
+        When there is no search output, the lead has no episodes.csv or its store is not on disk.
     """
-    if output.csv is None:
-        raise AvosError(f"{output.folder}: no episodes.csv to choose an episode from; rerun `avos eval`.")
-    store = Path(output.summary.get("store", ""))
+    search = [o for o in outputs if o.protocol == "search"]
+    if not search:
+        raise AvosError("none of the inputs is an `avos eval` (search) output")
+    lead = next((o for o in search if any(m.startswith("ours:") for m in o.methods)), search[0])
+    store = Path(lead.summary.get("store") or "(none)")
     if not (store / "store.json").is_file():
-        raise AvosError(f"{output.folder / 'summary.json'}: its store {store} is not on disk; give episodes a store.")
-    with open(output.csv, newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.DictReader(fh) if r["repeat"] == "0"]
+        raise AvosError(f"{lead.folder / 'summary.json'}: its store {store} is not on disk")
+    rows = _first_repeats(lead)
     if not rows:
-        raise AvosError(f"{output.csv}: no episodes; rerun `avos eval`.")
-    methods = list(output.methods)
-    lead = next((m for m in methods if m.startswith("ours:")), methods[0])
+        raise AvosError(f"{lead.csv}: no episodes; rerun `avos eval`.")
+    first = next((m for m in lead.methods if m.startswith("ours:")), next(iter(lead.methods)))
 
     def success(r: dict) -> bool:
         return r["success"] == "True"
 
     candidates = (
-        [r for r in rows if r["method"] == lead and success(r) and int(r["first_in_view"]) != 0],
-        [r for r in rows if r["method"] == lead and success(r)],
+        [r for r in rows if r["method"] == first and success(r) and int(r["first_in_view"]) != 0],
+        [r for r in rows if r["method"] == first and success(r)],
         [r for r in rows if success(r)],
         rows,
     )
-    pick = min(next(c for c in candidates if c), key=lambda r: (int(r["steps"]), int(r["task"])))
+    chosen = sorted(next(c for c in candidates if c), key=lambda r: (int(r["steps"]), int(r["task"])))
+    pick = chosen[(len(chosen) - 1) // 2]  # a typical episode: the median length
+    methods = list(lead.methods)
+    for o in search:
+        if o is lead or o.proposals != lead.proposals or o.summary.get("store") != lead.summary.get("store"):
+            continue
+        if o.csv is not None and any(_task_key(r) == _task_key(pick) for r in _first_repeats(o)):
+            methods += [m for m in o.methods if m not in methods]
     return EpisodeChoice(
         store=store,
         task=Task(pick["scan"], pick["object"], pick["start"]),
         index=int(pick["task"]),
-        methods=tuple(methods),
-        seed=int(output.summary.get("seed", 0)),
-        budget=int(output.summary.get("budget", 125)),
-        baselines=output.summary.get("baselines_config"),
+        methods=tuple(method_order(methods)),
+        seed=int(lead.summary.get("seed", 0)),
+        budget=int(lead.summary.get("budget", 125)),
+        baselines=lead.summary.get("baselines_config"),
     )
 
 
-def _factory(choice: EpisodeChoice) -> Callable:
+def _factory(choice: EpisodeChoice) -> tuple[Callable, list[str]]:
+    """The policy factory of ``choice`` and notes: a summary's baselines settings that this version no longer
+    reads fall back to the defaults (and the episode may then differ from the CSV's)."""
     if choice.factory is not None:
-        return choice.factory
+        return choice.factory, []
     if choice.baselines is None:
-        return make_method
+        return make_method, []
+    from pydantic import ValidationError
+
     from avos.baselines import BaselinesConfig
     from avos.evaluation.runner import MethodFactory
 
-    return MethodFactory(BaselinesConfig.model_validate(choice.baselines))
+    try:
+        return MethodFactory(BaselinesConfig.model_validate(choice.baselines)), []
+    except ValidationError as exc:
+        key = ".".join(str(p) for p in exc.errors()[0]["loc"])
+        note = (f"The evaluation's baselines settings do not fit this version (key '{key}'), so the baselines "
+                "are drawn with the default settings and may differ from the CSV's episodes.")  # fmt: skip
+        return make_method, [note]
 
 
 def replay(
     choice: EpisodeChoice, on_progress: Callable[[int, int], None] | None = None
-) -> tuple[list[Episode], dict[str, str]]:
+) -> tuple[list[Episode], list[str]]:
     """Replay ``choice``'s task with each of its methods, rendering every pose.
 
     Returns
     -------
-    episodes, skipped
-        The episodes, and for each method that could not be built (a run folder no longer there, say) why.
+    episodes, notes
+        The episodes, and notes on what differs: methods that could not be built (a run folder no longer
+        there, say), baselines settings replaced by the defaults.
     """
     tables = check_tasks(choice.store, [choice.task], "episode to draw")
     env = SearchEnv(
         tables, tasks=[choice.task], config=EnvConfig(budget=choice.budget, verify_checksums=False),
         render_mode="rgb_array",
     )  # fmt: skip
-    factory = _factory(choice)
-    episodes, skipped = [], {}
+    factory, notes = _factory(choice)
+    episodes = []
     for k, method in enumerate(choice.methods):
         try:
             policy = factory(method, tables)
         except AvosError as exc:
-            skipped[method] = str(exc)
+            notes.append(f"{method}: not drawn ({str(exc).rstrip('.')}).")
             continue
         obs, info = env.reset(options={"task": choice.task})
         policy.reset(info, np.random.default_rng([choice.seed, choice.index, 0]))
@@ -142,7 +177,7 @@ def replay(
         episodes.append(Episode(method, frames, info["step"], bool(terminated), bool(info["is_success"])))
         if on_progress is not None:
             on_progress(k + 1, len(choice.methods))
-    return episodes, skipped
+    return episodes, notes
 
 
 def png_bytes(frame: np.ndarray) -> bytes:
@@ -152,8 +187,10 @@ def png_bytes(frame: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def gif_bytes(frames: Sequence[np.ndarray], width: int = GIF_WIDTH) -> bytes:
-    """The frames as a looping GIF, ``width`` pixels wide, the last frame held longer."""
+def gif_bytes(frames: Sequence[np.ndarray], width: int = GIF_WIDTH, most: int = GIF_FRAMES) -> bytes:
+    """The frames as a looping GIF, ``width`` pixels wide, at most ``most`` frames, the last held longer."""
+    if len(frames) > most:
+        frames = [frames[i] for i in np.linspace(0, len(frames) - 1, most).round().astype(int)]
     h, w = frames[0].shape[:2]
     size = (width, round(h * width / w))
     images = [Image.fromarray(cv2.resize(f, size, interpolation=cv2.INTER_AREA)) for f in frames]

@@ -75,8 +75,19 @@ def read_output(path: Path) -> EvalOutput:
     return EvalOutput(path.parent, summary)
 
 
+def _is_evaluation(path: Path) -> bool:
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(summary, dict) and summary.get("protocol") in PROTOCOLS
+
+
 def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
     """Every evaluation in ``inputs`` (folders holding a summary.json, or folders above them), in order.
+
+    Below a folder without a summary.json of its own, summaries that are not evaluations' (a training run's)
+    are passed over.
 
     Raises
     ------
@@ -92,7 +103,8 @@ def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
         if not folder.is_dir():
             raise AvosError(f"{folder}: no such folder; give the --out folder of `avos eval` or `avos eval-subtasks`.")
         own = folder / "summary.json"
-        found = [own] if own.is_file() else sorted(folder.rglob("summary.json"))
+        # below a parent folder, other summaries (a training run's) are passed over
+        found = [own] if own.is_file() else [p for p in sorted(folder.rglob("summary.json")) if _is_evaluation(p)]
         if not found:
             raise AvosError(
                 f"{folder}: holds no summary.json (nor episodes.csv results) of `avos eval` or "

@@ -157,8 +157,8 @@ def table_one(outputs: Sequence[EvalOutput]) -> Table | None:
 
 
 def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
-    """Table II: search success (SR) and length per difficulty, one table per scenario (the paper shows the new
-    object arrangement), column pairs per proposal type and difficulty."""
+    """Table II: search success (SR) and length per difficulty, column pairs per proposal type and difficulty;
+    for the new object arrangement (as in the paper) and any other scenario of several difficulties."""
     search = results_of(outputs, "search")
     methods = _methods(search)
     tables = []
@@ -167,7 +167,9 @@ def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
         for r in search:
             found = [d for m in r.methods.values() for d in (_dig(m, scenario) or {}).get("by", {})]
             columns += [(r, d) for d in difficulty_order(found)]
-        if not columns:
+        # the paper's table is the new arrangement's; another scenario's only adds to Table I when it has
+        # several difficulties
+        if not columns or (scenario != "test_arrangement" and len({d for _, d in columns}) < 2):
             continue
         rows = []
         for method in methods:
@@ -340,7 +342,7 @@ def to_html(table: Table, links: dict) -> str:
 def _links(table: Table, links: dict, markdown: bool) -> str:
     parts = []
     for o in table.sources:
-        name = f"{o.protocol}, {proposal_label(o.proposals)}"
+        name = f"{o.protocol}, {proposal_label(o.proposals)} ({o.folder.name})"
         href = links.get(o.folder)
         if href is None:
             parts.append(f"{name} (episodes.csv missing in {o.folder})" if markdown else html.escape(

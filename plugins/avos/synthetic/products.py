@@ -21,8 +21,10 @@ ELEVATIONS = (0.0, 25.0, 45.0)
 SIZE = 160
 
 
-def product_images(instance_id: int, size: int = SIZE) -> list[np.ndarray]:
-    """Renders of one instance: 8 azimuths × 3 elevations, alternating two studio lights (RGB uint8)."""
+def product_images(
+    instance_id: int, size: int = SIZE, azimuths: int = AZIMUTHS, elevations: tuple[float, ...] = ELEVATIONS
+) -> list[np.ndarray]:
+    """Renders of one instance: ``azimuths`` × ``elevations`` views, alternating two studio lights (RGB uint8)."""
     b = MeshBuilder(texture_size=look.S)
     textures: dict[int, tuple[int, int]] = {}
 
@@ -42,9 +44,9 @@ def product_images(instance_id: int, size: int = SIZE) -> list[np.ndarray]:
     centre = np.array([0.0, top / 2, 0.0])
     rng = np.random.default_rng(instance_id)
     images = []
-    for e_i, elevation in enumerate(ELEVATIONS):
-        for a in range(AZIMUTHS):
-            az = 2 * np.pi * a / AZIMUTHS + np.pi / 2
+    for e_i, elevation in enumerate(elevations):
+        for a in range(azimuths):
+            az = 2 * np.pi * a / azimuths + np.pi / 2
             heading, pitch = az + np.pi, -np.radians(elevation)
             forward = np.array(
                 [np.cos(heading) * np.cos(pitch), np.sin(pitch), np.sin(heading) * np.cos(pitch)]
@@ -68,7 +70,9 @@ def product_images(instance_id: int, size: int = SIZE) -> list[np.ndarray]:
     return images
 
 
-def write_products(root: str | Path, size: int = SIZE) -> None:
+def write_products(
+    root: str | Path, size: int = SIZE, azimuths: int = AZIMUTHS, elevations: tuple[float, ...] = ELEVATIONS
+) -> None:
     """Write ``root/products/<name>/NNN.png`` for every instance (each folder atomically; existing ones kept)."""
     for i, name in enumerate(INSTANCE_NAMES, start=1):
         folder = Path(root) / "products" / name
@@ -76,5 +80,5 @@ def write_products(root: str | Path, size: int = SIZE) -> None:
             continue
         with atomic_path(folder) as tmp:
             tmp.mkdir()
-            for k, img in enumerate(product_images(i, size)):
+            for k, img in enumerate(product_images(i, size, azimuths, elevations)):
                 cv2.imwrite(str(tmp / f"{k:03d}.png"), img[..., ::-1])

@@ -28,6 +28,9 @@ class WorldPreset(Strict):
     scale: float = 1.0
     spacing: dict[str, float] = {"simple": 0.35, "medium": 0.4, "hard": 0.45}
     min_pixels: int = 6
+    product_size: int = 160  # product images: pixels, azimuths × elevations per instance
+    product_azimuths: int = 8
+    product_elevations: list[float] = [0.0, 25.0, 45.0]
 
 
 PRESETS: dict[str, WorldPreset] = {
@@ -53,8 +56,10 @@ PRESETS: dict[str, WorldPreset] = {
         test_apartment=["simple"],
         width=256,
         height=144,
-        scale=0.7,
-        spacing={"simple": 0.45, "medium": 0.55, "hard": 0.65},
+        spacing={"simple": 0.6, "medium": 0.9, "hard": 1.0},
+        product_size=96,
+        product_azimuths=6,
+        product_elevations=[0.0, 35.0],
     ),
 }
 FIRST_HOME = 101  # synthetic homes are numbered from 101, apart from real AVD's Home_001..Home_016
@@ -134,7 +139,7 @@ def make_world(
     write_instance_id_map(out)
     splits = {name: {scan: s.difficulty for scan, s in group.items()} for name, group in specs.items()}
     write_json_atomic(out / "splits.json", splits)
-    write_products(out)
+    write_products(out, chosen.product_size, chosen.product_azimuths, tuple(chosen.product_elevations))
     todo = []
     for spec in (s for group in specs.values() for s in group.values()):
         if (out / spec.name).is_dir():  # scans appear whole (atomic rename), so one that exists is done

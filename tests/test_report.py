@@ -1,0 +1,242 @@
+"""`avos report`: Tables I–IV from evaluation summaries (best in bold), a self-contained HTML page, the
+figures, replayed episodes as GIFs, and the refusals of folders that hold no evaluation."""
+
+import csv
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+from avos import AvosError
+from avos.evaluation.metrics import mean_interval, wilson_interval
+from avos.evaluation.runner import CONFIDENCE_COLUMNS, write_csv
+from avos.evaluation.search import evaluate_search, summarize_search
+from avos.evaluation.subtasks import summarize_approaching, summarize_exploration, summarize_termination
+from avos.fileio import write_json_atomic
+from avos.report.build import build_report
+from avos.report.episodes import choose_episode, replay
+from avos.report.inputs import find_outputs
+from avos.report.tables import fmt_rate
+from PIL import Image
+from typer.testing import CliRunner
+
+from avos_cli.main import app
+from tests.test_eval import make_store, some_tasks
+
+OURS = "ours:runs/quick"
+
+
+def search_rows(successes: dict[tuple[str, str, str], list[int | None]]) -> list[dict]:
+    """Episodes of (method, scenario, difficulty): one per entry, its steps on success, None on failure."""
+    rows = []
+    for (method, scenario, difficulty), outcomes in successes.items():
+        for k, steps in enumerate(outcomes):
+            rows.append({"task": k, "repeat": 0, "method": method, "scenario": scenario, "difficulty": difficulty,
+                         "success": steps is not None, "steps": steps or 125, "shortest": 5})  # fmt: skip
+    return rows
+
+
+def write_output(folder: Path, protocol: str, proposals: str, rows: list[dict], methods: dict) -> Path:
+    """An eval output folder in the evaluation code's format: its CSV writer, its summary keys."""
+    write_csv(folder / "episodes.csv", rows)
+    summary = {"protocol": protocol, "store": "nowhere", "proposals": proposals, "seed": 0, "budget": 125,
+               "repeats_random": 1, "tasks": len(rows), "baselines_config": None, "methods": methods}  # fmt: skip
+    write_json_atomic(folder / "summary.json", summary)
+    return folder
+
+
+# hand-made outcomes: in GT ours wins the new arrangement, in RPN Bayesian does; random ties ours in the
+# new apartment with RPN
+GT = {
+    (OURS, "test_arrangement", "simple"): [10, 12, 14, None],
+    (OURS, "test_arrangement", "hard"): [20, None, None, None],
+    ("bayesian", "test_arrangement", "simple"): [30, None, None, None],
+    ("bayesian", "test_arrangement", "hard"): [None, None, None, None],
+    ("random", "test_arrangement", "simple"): [5, None, None, None],
+    ("random", "test_arrangement", "hard"): [4, None, None, None],
+    (OURS, "test_apartment", "medium"): [8, 9, None, None],
+    ("bayesian", "test_apartment", "medium"): [None, None, None, None],
+    ("random", "test_apartment", "medium"): [6, None, None, None],
+}
+RPN = {
+    (OURS, "test_arrangement", "simple"): [11, None, None, None],
+    ("bayesian", "test_arrangement", "simple"): [40, 41, None, None],
+    (OURS, "test_apartment", "medium"): [7, None, None, None],
+    ("random", "test_apartment", "medium"): [3, None, None, None],
+}
+
+
+@pytest.fixture(scope="module")
+def outputs(tmp_path_factory):
+    """Fake outputs of `avos eval` (GT and RPN), and of eval-subtasks for each kind."""
+    root = tmp_path_factory.mktemp("evals")
+    folders = []
+    for name, proposals, outcomes in (("gt", "gt", GT), ("rpn", "selective-search", RPN)):
+        rows = search_rows(outcomes)
+        methods = list(dict.fromkeys(m for m, _, _ in outcomes))
+        folders.append(write_output(root / name, "search", proposals, rows, summarize_search(rows, methods)))
+    explore = [{"method": m, "difficulty": d, "first_in_view": f}
+               for m, firsts in ((OURS, [0, 3, 30, -1]), ("rotating", [0, 2, -1, -1]))
+               for d, f in zip(["simple", "simple", "hard", "hard"], firsts, strict=True)]  # fmt: skip
+    folders.append(write_output(root / "explore", "exploration", "gt", explore,
+                                summarize_exploration(explore, [OURS, "rotating"], 125)))  # fmt: skip
+    approach = [{"method": m, "success": s, **dict(zip(CONFIDENCE_COLUMNS, [c0 + 0.03 * t for t in range(11)],
+                                                       strict=True))}
+                for m, s, c0 in ((OURS, True, 0.2), (OURS, False, 0.1), ("aic", False, 0.3))]  # fmt: skip
+    folders.append(write_output(root / "approach", "approaching", "gt", approach,
+                                summarize_approaching(approach, [OURS, "aic"])))  # fmt: skip
+    for proposals in ("gt", "selective-search"):
+        term = [{"method": m, "swapped": k % 2 == 1, "success": s}
+                for m, wins in ((OURS, [1, 1, 1, 0]), ("certainty-threshold", [1, 0, 1, 0]))
+                for k, s in enumerate(map(bool, wins))]  # fmt: skip
+        folders.append(write_output(root / f"term-{proposals}", "termination", proposals, term,
+                                    summarize_termination(term, [OURS, "certainty-threshold"])))  # fmt: skip
+    return folders
+
+
+@pytest.fixture(scope="module")
+def report(outputs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    page = build_report(outputs, out, episodes=False)
+    return out, page
+
+
+def table_rows(markdown: str, title_start: str) -> list[list[str]]:
+    """The body rows of the Markdown table whose bold title starts with ``title_start``."""
+    lines = markdown.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"**{title_start}"))
+    body = []
+    for line in lines[start + 4 :]:
+        if not line.startswith("|"):
+            break
+        body.append([c.strip() for c in line.strip("|").split("|")])
+    return body
+
+
+def rate_text(k: int, n: int) -> str:
+    lo, hi = wilson_interval(k, n)
+    return f"{fmt_rate(k / n)} ± {fmt_rate((hi - lo) / 2)}"
+
+
+def test_table_one_numbers_and_bold_per_scenario_column(report):
+    markdown = (report[0] / "report.md").read_text()
+    rows = table_rows(markdown, "Table I.")
+    assert [r[1] for r in rows] == ["Ours", "Bayesian", "Random"] * 2  # paper order, both scenarios
+    assert rows[0][0] == "New object arrangement" and rows[3][0] == "New apartment"
+    ours, bayesian, random = rows[0], rows[1], rows[2]
+    # columns: RPN success, RPN length, GT success, GT length (RPN first, as in the paper)
+    assert ours[4] == f"**{rate_text(4, 8)}**" and bayesian[4] == rate_text(1, 8) and random[4] == rate_text(2, 8)
+    length, lo, hi = mean_interval([10, 12, 14, 20])
+    assert ours[5] == f"{length:.1f} ± {(hi - lo) / 2:.1f}"
+    assert bayesian[2] == f"**{rate_text(2, 4)}**" and ours[2] == rate_text(1, 4)
+    assert random[2] == "–" and random[3] == "–"  # random did not run with RPN on this scenario
+    apartment = rows[3:]
+    assert apartment[0][2] == apartment[2][2] == f"**{rate_text(1, 4)}**"  # a tie: both bold
+    assert apartment[0][4] == f"**{rate_text(2, 4)}**" and not apartment[2][4].startswith("**")
+
+
+def test_table_two_per_difficulty_and_tables_three_four(report):
+    markdown = (report[0] / "report.md").read_text()
+    two = table_rows(markdown, "Table II.")
+    header = next(line for line in markdown.splitlines() if line.startswith("| Method | RPN"))
+    assert "RPN (selective search) · Simple · SR" in header and "Ground truth · Hard · Length" in header
+    ours = two[0]  # RPN simple SR, length; GT simple SR, length; GT hard SR, length
+    assert ours[3] == f"**{rate_text(3, 4)}**" and ours[5] == f"**{rate_text(1, 4)}**"
+    three = table_rows(markdown, "Table III.")
+    assert [r[0] for r in three] == ["Ours", "Rotating"]
+    assert three[0][1:] == [f"**{rate_text(2, 2)}**", f"**{rate_text(1, 2)}**", f"**{rate_text(3, 4)}**"]
+    assert three[1][1] == f"**{rate_text(2, 2)}**" and three[1][2] == rate_text(0, 2)
+    four = table_rows(markdown, "Table IV.")
+    assert [r[0] for r in four] == ["RPN (selective search)", "Ground truth"]
+    assert four[1][1:] == [f"**{rate_text(3, 4)}**", rate_text(2, 4)]  # best of each row
+    fig5 = table_rows(markdown, "Fig. 5 in numbers")
+    assert fig5[0][:4] == ["Ours", "all", "2", ""] and fig5[1][:4] == ["", "successful", "1", ".500"]
+    assert fig5[0][4] == fmt_rate(0.15) and fig5[3][0] == "AIC"
+
+
+class Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs = []
+
+    def handle_starttag(self, tag, attrs):
+        self.refs += [(tag, name, value) for name, value in attrs if name in ("src", "href")]
+
+
+def test_html_is_self_contained_with_csv_links(report, outputs):
+    out, page = report
+    text = page.read_text()
+    parser = Links()
+    parser.feed(text)
+    srcs = [v for tag, name, v in parser.refs if name == "src"]
+    hrefs = [v for tag, name, v in parser.refs if name == "href"]
+    assert len(srcs) == 2 and all(s.startswith("data:image/png;base64,") for s in srcs)  # Figs. 4 and 5
+    assert hrefs and all(h.endswith(".csv") and not re.match(r"^[a-z]+:|^/", h) for h in hrefs)
+    assert all((out / h).is_file() for h in hrefs)
+    assert {Path(h).name for h in hrefs} >= {"search-gt.csv", "search-selective-search.csv", "termination-gt.csv"}
+    assert "<b>" in text and 'id="table1"' in text and 'colspan="2">RPN (selective search)' in text
+    # the Markdown links the same CSVs and the figure files it shows exist
+    markdown = (out / "report.md").read_text()
+    for target in re.findall(r"\]\(([^)]+)\)", markdown):
+        assert (out / target).is_file(), target
+    assert (out / "data" / "search-gt.csv").read_bytes() == (outputs[0] / "episodes.csv").read_bytes()
+
+
+def test_episodes_replay_the_csv_and_animate(tmp_path):
+    store = make_store(tmp_path / "store")
+    evaluate_search(store, some_tasks(store, per_scan=2), ["random", "random-threshold"], tmp_path / "eval",
+                    repeats_random=1)  # fmt: skip
+    [output] = find_outputs([tmp_path / "eval"])
+    choice = choose_episode([output])
+    episodes, notes = replay(choice)
+    assert not notes and [e.method for e in episodes] == ["random", "random-threshold"]
+    with open(tmp_path / "eval" / "episodes.csv", newline="") as fh:
+        rows = {r["method"]: r for r in csv.DictReader(fh) if int(r["task"]) == choice.index}
+    for e in episodes:  # the replay is the CSV's episode
+        assert e.steps == int(rows[e.method]["steps"]) and str(e.success) == rows[e.method]["success"]
+        assert len(e.frames) == e.steps + 1
+    (tmp_path / "run").mkdir()  # a training run's summary beside the eval is passed over
+    (tmp_path / "run" / "summary.json").write_text('{"seeds": []}')
+    page = build_report([tmp_path], tmp_path / "report")  # the parent folder finds the eval
+    gifs = sorted((tmp_path / "report" / "episodes").glob("*.gif"))
+    assert len(gifs) == 2
+    longest = max(episodes, key=lambda e: e.steps)
+    assert longest.steps >= 2
+    with Image.open(gifs[[e.method for e in episodes].index(longest.method)]) as gif:
+        assert gif.n_frames == min(longest.steps + 1, 48) and gif.n_frames > 1
+    with Image.open(tmp_path / "report" / "fig3_snapshot.png") as snapshot:
+        assert snapshot.size == (960, 560)
+    text = page.read_text()
+    assert text.count("data:image/gif;base64,") == 2 and "data:image/png;base64," in text
+
+
+def test_missing_store_is_a_note_not_a_failure(outputs, tmp_path):
+    page = build_report(outputs[:1], tmp_path / "r")
+    assert "No episode is drawn" in page.read_text() and "nowhere is not on disk" in page.read_text()
+
+
+def test_folders_without_evaluations_are_refused(outputs, tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(AvosError, match="holds no summary.json"):
+        build_report([tmp_path / "empty"], tmp_path / "r")
+    with pytest.raises(AvosError, match="no such folder"):
+        find_outputs([tmp_path / "missing"])
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "summary.json").write_text('{"protocol": "training"}')
+    with pytest.raises(AvosError, match="key 'protocol' is 'training'"):
+        find_outputs([tmp_path / "bad"])
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    (copy / "summary.json").write_bytes((outputs[0] / "summary.json").read_bytes())
+    with pytest.raises(AvosError, match="is also in"):
+        find_outputs([outputs[0], copy])
+    assert len(find_outputs([outputs[0], outputs[0]])) == 1
+
+
+def test_cli(outputs, tmp_path):
+    result = CliRunner().invoke(app, ["report", *map(str, outputs), "--out", str(tmp_path / "r"), "--no-episodes"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "r" / "report.html").is_file() and "report.html" in result.output
+    (tmp_path / "empty").mkdir()
+    result = CliRunner().invoke(app, ["report", str(tmp_path / "empty"), "--out", str(tmp_path / "r2")])
+    assert result.exit_code == 2 and "holds no summary.json" in result.output
