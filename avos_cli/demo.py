@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import typer
@@ -20,37 +21,50 @@ from avos_cli.console import console
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
-# (world preset, training config, training steps per agent, search starts per pair, approach starts, repeats)
+
+@dataclass(frozen=True)
+class Profile:
+    """How big a demo is."""
+
+    preset: str  # world preset
+    classifier: tuple[str, ...]  # extra train-classifier flags
+    config: str  # training config
+    steps: int  # training steps per agent (a bound in steps, never in time, keeps reruns identical)
+    search_starts: int  # starts per (test scan, test object) for the search and exploration tasks
+    approach_starts: int
+    repeats: int  # runs of each task for random methods
+
+
 PROFILES = {
-    "full": ("small", "quick.yaml", 60_000, 20, 10, 3),
-    "fast": ("tiny", "ci.yaml", 3_000, 5, 4, 2),
+    "full": Profile("small", (), "quick.yaml", 60_000, 20, 10, 3),
+    "fast": Profile("tiny", ("--samples", "6000", "--epochs", "3", "--eval-images", "20"), "ci.yaml", 3_000, 5, 4, 2),
 }
 
 
 def demo_stages(out: Path, fast: bool, seed: int, workers: int) -> list[tuple[str, list[str], Path | None]]:
     """The demo's stages: (name, avos command line, the folder or file the stage writes)."""
-    preset, config, steps, per_search, per_approach, repeats = PROFILES["fast" if fast else "full"]
+    profile = PROFILES["fast" if fast else "full"]
     world, clf = out / "world", out / "classifier.pt"
     stores = {"ss": out / "stores" / "selective-search", "gt": out / "stores" / "gt"}
     tasks = {"search": out / "tasks" / "search.csv", "approach": out / "tasks" / "approach.csv"}
     runs = {p: out / "runs" / p for p in stores}
     evals = out / "eval"
     pool = ["--workers", str(workers)]
-    common = ["--seed", str(seed), "--repeats-random", str(repeats), *pool]
+    common = ["--seed", str(seed), "--repeats-random", str(profile.repeats), *pool]
     stages: list[tuple[str, list[str], Path | None]] = [
-        ("world", ["make-world", "--preset", preset, "--out", str(world), "--seed", str(seed)] + pool, None),
+        ("world", ["make-world", "--preset", profile.preset, "--out", str(world), "--seed", str(seed)] + pool, None),
         ("classifier", ["train-classifier", "--products", str(world / "products"), "--world", str(world)]
-         + ["--out", str(clf)], clf),
+         + ["--out", str(clf), *profile.classifier], clf),
     ]  # fmt: skip
     for p, proposals in (("gt", "gt"), ("ss", "selective-search")):
         args = ["cache-features", "--world", str(world), "--proposals", proposals, "--classifier", str(clf)]
         stages.append(("features-" + p, args + ["--out", str(stores[p])] + pool, None))
-    for kind, per_pair in (("search", per_search), ("approach", per_approach)):
+    for kind, per_pair in (("search", profile.search_starts), ("approach", profile.approach_starts)):
         args = ["make-tasks", "--world", str(world), "--kind", kind, "--per-pair", str(per_pair)]
         stages.append(("tasks-" + kind, args + ["--seed", str(seed), "--out", str(tasks[kind])], tasks[kind]))
     for p in stores:
-        settings = [f"train.total_steps={steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
-        args = ["train", "--config", str(CONFIGS / config), "--store", str(stores[p]), "--out", str(runs[p])]
+        settings = [f"train.total_steps={profile.steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
+        args = ["train", "--config", str(CONFIGS / profile.config), "--store", str(stores[p]), "--out", str(runs[p])]
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)], runs[p]))
     for p in stores:
         folder = evals / f"search-{p}"
