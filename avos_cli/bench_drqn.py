@@ -31,7 +31,7 @@ def drqn_cartpole(
                 results.append(run(algorithm, steps, s, eval_every, episodes, on_eval=show))
     table = Table(title=f"CartPole-v1 without velocities, {steps} steps, mean over {episodes} episodes")
     for column in ("algorithm", "seed", "steps", "mean reward", "best eval (step)", "≥450 at step", "train s"):
-        table.add_column(column)
+        table.add_column(column, no_wrap=column == "algorithm")
     for r in results:
         solved = "-" if r.solved_at is None else str(r.solved_at)
         reward = f"{r.mean_reward:.1f} ± {r.std_reward:.1f}"

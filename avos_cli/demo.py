@@ -41,10 +41,16 @@ PROFILES = {
 }
 
 
-def demo_stages(out: Path, fast: bool, seed: int, workers: int) -> list[tuple[str, list[str], Path | None]]:
-    """The demo's stages: (name, avos command line, the folder or file the stage writes)."""
+def demo_stages(
+    out: Path, fast: bool, seed: int, workers: int, world: Path | None = None
+) -> list[tuple[str, list[str], Path | None]]:
+    """The demo's stages: (name, avos command line, the folder or file the stage writes).
+
+    With ``world`` (an existing AVD-format world, real or synthetic) there is no make-world stage.
+    """
     profile = PROFILES["fast" if fast else "full"]
-    world, clf = out / "world", out / "classifier.pt"
+    given_world = world is not None
+    world, clf = world or out / "world", out / "classifier.pt"
     stores = {"ss": out / "stores" / "selective-search", "gt": out / "stores" / "gt"}
     tasks = {"search": out / "tasks" / "search.csv", "approach": out / "tasks" / "approach.csv"}
     runs = {p: out / "runs" / p for p in stores}
@@ -55,7 +61,7 @@ def demo_stages(out: Path, fast: bool, seed: int, workers: int) -> list[tuple[st
         ("world", ["make-world", "--preset", profile.preset, "--out", str(world), "--seed", str(seed)] + pool, None),
         ("classifier", ["train-classifier", "--products", str(world / "products"), "--world", str(world)]
          + ["--out", str(clf), *profile.classifier], clf),
-    ]  # fmt: skip
+    ][given_world:]  # fmt: skip
     for p, proposals in (("gt", "gt"), ("ss", "selective-search")):
         args = ["cache-features", "--world", str(world), "--proposals", proposals, "--classifier", str(clf)]
         stages.append(("features-" + p, args + ["--out", str(stores[p])] + pool, None))
@@ -66,6 +72,8 @@ def demo_stages(out: Path, fast: bool, seed: int, workers: int) -> list[tuple[st
         settings = [f"train.total_steps={profile.steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
         args = ["train", "--config", str(CONFIGS / profile.config), "--store", str(stores[p]), "--out", str(runs[p])]
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)], runs[p]))
+    aic = out / "aic.npz"
+    stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))
     for p in stores:
         folder = evals / f"search-{p}"
         methods = _methods([f"ours:{runs[p]}", "random", "random-threshold", "bayesian"])
@@ -73,14 +81,15 @@ def demo_stages(out: Path, fast: bool, seed: int, workers: int) -> list[tuple[st
         stages.append(("eval-" + p, args + ["--out", str(folder), *common], folder))
     subtasks = [
         ("exploration", "gt", "search", [f"ours:{runs['gt']}", "bayesian", "random-unvisited", "rotating"]),
-        ("approaching", "ss", "approach", [f"ours:{runs['ss']}", "random", "forward"]),
+        ("approaching", "ss", "approach", [f"ours:{runs['ss']}", "random", "forward", "aic"]),
         ("termination", "ss", "approach", [f"ours:{runs['ss']}", "bayesian", "certainty-threshold", "random"]),
         ("termination", "gt", "approach", [f"ours:{runs['gt']}", "bayesian", "certainty-threshold", "random"]),
     ]
     for kind, p, task_kind, methods in subtasks:
         folder = evals / f"{kind}-{p}"
         args = ["eval-subtasks", "--kind", kind, "--store", str(stores[p]), "--tasks", str(tasks[task_kind])]
-        stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common], folder))
+        extra = ["--set", f"aic_weights={aic}"] if "aic" in methods else []
+        stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common, *extra], folder))
     stages.append(("report", ["report", str(evals), "--out", str(out / "report")], out / "report"))
     return stages
 
@@ -94,6 +103,7 @@ def demo_command(
     fast: bool = typer.Option(False, "--fast", help="The tiny world and tiny agents: a check in minutes."),
     seed: int = typer.Option(0, help="Fixes every stage."),
     workers: int = typer.Option(2, help="Worker processes for the parallel stages."),
+    world: Path = typer.Option(None, help="Use this AVD-format world (e.g. a real AVD release) instead of making one."),
 ) -> None:
     """The main job: make-world → train-classifier → cache-features → train → eval → eval-subtasks → report."""
     from avos_cli.main import app  # the demo runs the app's own commands
@@ -102,7 +112,7 @@ def demo_command(
     done_dir = out / "stages"
     done_dir.mkdir(parents=True, exist_ok=True)
     console.print(f"avos demo ({'fast' if fast else 'full'}) in [bold]{out}[/]")
-    stages = demo_stages(out, fast, seed, workers)
+    stages = demo_stages(out, fast, seed, workers, world)
     started = time.monotonic()
     for k, (name, args, product) in enumerate(stages, start=1):
         marker = done_dir / f"{name}.done"

@@ -98,6 +98,7 @@ def eval_subtasks_command(
     repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),
     seed: int = typer.Option(0, help="Fixes every episode's randomness and the swapped targets."),
     budget: int = typer.Option(125, help="Exploration: actions per episode."),
+    scenario: str = typer.Option(None, help="Keep the tasks of one scenario, e.g. test_arrangement (the paper's)."),
     baselines_config: Path = typer.Option(None, help="YAML of the baselines' settings (threshold, aic_weights, ...)."),
     set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set threshold=0.5."),
 ) -> None:
@@ -106,7 +107,7 @@ def eval_subtasks_command(
     summary = _run_with_progress(
         kind, evaluate_subtask, kind=kind, store=store, tasks=read_tasks(tasks), methods=method, out=out,
         seed=seed, repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
-        factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)),
+        factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), scenario=scenario,
     )  # fmt: skip
     table = Table(title=f"{kind}, {summary['proposals']} proposals")
     for col in ("method", "group", "episodes", "value", "95% CI"):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from avos import AvosError
 from avos.baselines import POLICIES, PolicyContext, make_policy
-from avos.baselines.aic import load_aic, save_aic, train_aic
+from avos.baselines.aic import CELLS, load_aic, save_aic, train_aic
 from avos.baselines.bench import oracle_arrays, write_oracle_store
 from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES, NUM_INSTANCES
 from avos.env import SearchEnv, Task
@@ -179,15 +179,17 @@ def test_aic_learns_to_approach_and_declares_above_0_5(tiny_world, tmp_path):
     np.testing.assert_array_equal(train_aic(store, tiny_world.split("train"))["weights"], trained["weights"])
     context = PolicyContext(store, tiny_world)
     context.config.aic_weights = tmp_path / "aic.npz"
-    # approaching tasks in the largest scan (the tiny world's test scans have too few positions to approach):
-    # the target in view, its confidence below 0.5
-    scan = store.scan(max(tiny_world.split("train"), key=lambda s: store.scan(s).num_images))
-    conf = np.asarray(scan.objects[..., 3])
-    images, rows = np.nonzero(np.asarray(scan.in_view) & (conf > 0) & (conf < 0.5))
-    pick = np.random.default_rng(0).choice(len(images), size=min(40, len(images)), replace=False)
-    tasks = [Task(scan.scan, INSTANCE_NAMES[rows[k]], scan.image_names[images[k]]) for k in pick]
+    # approaching tasks in every scan: the target in view, its confidence below 0.5
+    tasks, before = [], []
+    for name in tiny_world.scan_names:
+        scan = store.scan(name)
+        conf = np.asarray(scan.objects[..., 3])
+        images, rows = np.nonzero(np.asarray(scan.in_view) & (conf > 0) & (conf < 0.5))
+        for k in np.random.default_rng(0).choice(len(images), size=min(25, len(images)), replace=False):
+            tasks.append(Task(name, INSTANCE_NAMES[rows[k]], scan.image_names[images[k]]))
+            before.append(conf[images[k], rows[k]])
     env = SearchEnv(store.path, tasks=tasks)
-    before = float(np.mean(conf[images[pick], rows[pick]]))
+    before = float(np.mean(before))
     after_aic = confidence_after_10(make_policy("aic", context, aic_threshold=1.0), env, tasks)
     after_random = confidence_after_10(make_policy("random-threshold", context, threshold=1.0), env, tasks)
     assert after_aic > before + 0.05 and after_aic > after_random + 0.1
@@ -213,6 +215,6 @@ def test_train_aic_command_writes_weights_that_load(store_dir, tmp_path):
     out = tmp_path / "aic.npz"
     result = CliRunner().invoke(app, ["train-aic", "--store", str(store_dir), "--out", str(out)])
     assert result.exit_code == 0, result.output
-    assert load_aic(out).shape == (19, 6)
+    assert load_aic(out).shape == (CELLS, 6)
     result = CliRunner().invoke(app, ["train-aic", "--store", str(store_dir), "--out", str(out), "--split", "nope"])
     assert result.exit_code == 2 and "no split 'nope'" in result.output

@@ -9,29 +9,31 @@ from avos import AvosError
 from avos.baselines import PolicyContext, make_policy
 from avos.baselines.bench import oracle_arrays, write_oracle_store
 from avos.baselines.voxels import VoxelMap
-from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES
+from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, group_of
 from avos.env import SearchEnv, Task
 from avos.store import open_store, write_scan_features
 from typer.testing import CliRunner
 
-ABSENT = "paper_plate"
+
+def absent_object(scan) -> str:
+    """The first instance whose look-alike group the scan never shows."""
+    return next(INSTANCE_NAMES[i] for i in range(NUM_INSTANCES) if not scan.has_box[:, sorted(group_of(i + 1))].any())
 
 
 @pytest.fixture(scope="module")
 def store_dir(tiny_world, tmp_path_factory):
-    """A perfect-classifier GT store of the tiny world, where the absent ``ABSENT`` has false alarms: in every
-    image with boxes, its top box is another object's, with a confidence up to 0.3."""
+    """A perfect-classifier GT store of the tiny world where the objects absent from a scan have false alarms:
+    in every image with boxes, each one's top box is another object's, with a confidence up to 0.3."""
     out = write_oracle_store(tiny_world, tmp_path_factory.mktemp("store") / "gt", list(tiny_world.scan_names))
     rng = np.random.default_rng(0)
-    row = INSTANCE_IDS[ABSENT] - 1
     for name in tiny_world.scan_names:
         scan = tiny_world.scan(name)
-        assert row + 1 not in scan.present_ids
         arrays = oracle_arrays(tiny_world, name, 0.9)
+        absent = np.flatnonzero(~np.asarray(arrays["in_view"]).any(axis=0))
+        w, h = scan.intrinsics.width, scan.intrinsics.height
         for i, boxes in enumerate(scan.boxes):
-            if len(boxes):
+            for row in absent if len(boxes) else ():
                 x0, y0, x1, y1 = boxes[rng.integers(len(boxes))][:4].tolist()
-                w, h = scan.intrinsics.width, scan.intrinsics.height
                 size = (x1 - x0) * (y1 - y0) / (w * h)
                 arrays["objects"][i, row] = [(x0 + x1) / 2 / w, (y0 + y1) / 2 / h, size, rng.uniform(0, 0.3)]
                 arrays["top_boxes"][i, row] = [x0, y0, x1, y1]
@@ -85,7 +87,7 @@ def test_declares_correctly_when_the_target_stands_in_front_of_the_start(context
 def test_never_declares_when_the_target_is_absent(context, tiny_world):
     for split in ("test_arrangement", "train"):
         scan = tiny_world.scan(tiny_world.split(split)[0])
-        actions, terminated, info = episode(context, Task(scan.name, ABSENT, scan.image_names[0]))
+        actions, terminated, info = episode(context, Task(scan.name, absent_object(scan), scan.image_names[0]))
         assert not terminated and len(actions) == 125 and 0 not in actions
         assert len({a for a in actions}) > 1  # it moves, not just turns in place
 

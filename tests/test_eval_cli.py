@@ -143,3 +143,17 @@ def test_baselines_settings_come_from_set(store, tmp_path):
     result = invoke("eval", "--store", store, "--tasks", tasks, "--method", "random", "--out", out,
                     "--set", "treshold=0.5")  # fmt: skip
     assert result.exit_code == 2 and "treshold" in result.output
+
+
+def test_subtasks_keep_one_scenario(store, tmp_path):
+    tasks = write_task_file(tmp_path / "tasks.csv", some_tasks(store, per_scan=2))
+    out = tmp_path / "out"
+    result = invoke("eval-subtasks", "--kind", "exploration", "--store", store, "--tasks", tasks, "--method", "random",
+                    "--out", out, "--workers", 1, "--repeats-random", 1, "--budget", 5,
+                    "--scenario", "test_arrangement")  # fmt: skip
+    assert result.exit_code == 0, result.output
+    with open(out / "episodes.csv") as fh:
+        assert {r["scan"] for r in csv.DictReader(fh)} == {"Home_005_2", "Home_003_2"}
+    result = invoke("eval-subtasks", "--kind", "exploration", "--store", store, "--tasks", tasks, "--method", "random",
+                    "--out", out, "--scenario", "test_kitchen")  # fmt: skip
+    assert result.exit_code == 2 and "no split 'test_kitchen'" in result.output

@@ -1,11 +1,13 @@
 """AIC: a policy trained only to approach the target so that the classifier grows more certain (SPEC §5).
 
-A linear Q-function over a few features of the target's row of ``objects`` (where its top box is, how big,
-how confident) and the ``allowed`` moves, one weight vector per move. It is trained by fitted Q iteration on
-every transition of the training scans' pose graphs, for every target present in each scan: the reward of a
-move is the rise of the target class's top-box confidence, so ``horizon`` iterations give the value of
-approaching over that many actions. At test it takes the best legal move and declares above ``aic_threshold``.
-Training is exact and deterministic (least squares, no sampling): the same store gives the same weights.
+A small Q-function over where the target's top box is and how big and confident it is: the target's row of
+``objects`` is binned (horizontal offset from the centre, height, side, confidence; one extra cell for "no
+box"), and each cell holds one value per move (a linear Q on one-hot features). It is trained by fitted Q
+iteration on every legal transition of the training scans' pose graphs, for every target present in each
+scan: the reward of a move is the rise of the target class's top-box confidence, so ``horizon`` iterations
+give the value of approaching over that many actions. At test it takes the best legal move and declares above
+``aic_threshold``. Training is exact and deterministic (cell averages, no sampling): the same store gives
+the same table.
 """
 
 from __future__ import annotations
@@ -20,24 +22,25 @@ from avos.env.rules import DECLARE, NUM_ACTIONS
 from avos.fileio import atomic_path
 from avos.store import FeatureStore
 
-FEATURE_NAMES = (
-    "bias", "box", "dx", "|dx|", "dy", "side", "conf", "dx*side", "|dx|*side", "side^2", "conf^2", "conf*side",
-    "dx*conf", *(f"allowed_{a}" for a in range(1, NUM_ACTIONS)),
-)  # fmt: skip
+# bin edges of the target's top box: centre x - 0.5, centre y, sqrt(size), confidence
+EDGES = (
+    np.array([-0.3, -0.1, 0.1, 0.3]),
+    np.array([0.4, 0.6]),
+    np.array([0.05, 0.1, 0.2, 0.3]),
+    np.array([0.2, 0.4, 0.6]),
+)
+SHAPE = tuple(len(e) + 1 for e in EDGES)
+CELLS = int(np.prod(SHAPE)) + 1  # the last cell: the class has no box
 MOVES = NUM_ACTIONS - 1
-FORMAT = "avos-aic-linear-q-1"
+FORMAT = "avos-aic-table-1"
 
 
-def features(rows: np.ndarray, allowed: np.ndarray) -> np.ndarray:
-    """Float [K, F] features of target rows [K, >= 4] (centre x, centre y, size, confidence as the last four
-    columns of an ``objects`` row) and ``allowed`` [K, 7]."""
+def cells(rows: np.ndarray) -> np.ndarray:
+    """Int [K]: the Q-table cell of target rows [K, >= 4] (centre x, centre y, size, confidence as the last
+    four columns, so both a store's ``objects`` row and an observation's fit)."""
     cx, cy, size, conf = (rows[:, -4 + j].astype(np.float64) for j in range(4))
-    box = (size >= 0).astype(np.float64)
-    dx, dy, side = box * (cx - 0.5), box * (cy - 0.5), box * np.sqrt(np.maximum(size, 0.0))
-    conf = box * conf
-    cols = [np.ones_like(box), box, dx, np.abs(dx), dy, side, conf, dx * side, np.abs(dx) * side, side**2,
-            conf**2, conf * side, dx * conf]  # fmt: skip
-    return np.column_stack([*cols, allowed[:, 1:].astype(np.float64)])
+    bins = [np.digitize(v, e) for v, e in zip((cx - 0.5, cy, np.sqrt(np.maximum(size, 0)), conf), EDGES, strict=True)]
+    return np.where(size >= 0, np.ravel_multi_index(bins, SHAPE), CELLS - 1)
 
 
 def train_aic(
@@ -45,10 +48,10 @@ def train_aic(
     scans: list[str],
     horizon: int = 10,
     discount: float = 0.9,
-    ridge: float = 1e-3,
+    prior_count: float = 1.0,
     on_scan=None,
 ) -> dict:
-    """Fit the AIC weights on ``scans`` of ``store`` (the training split's, normally).
+    """Fit the AIC table on ``scans`` of ``store`` (the training split's, normally).
 
     Parameters
     ----------
@@ -60,57 +63,54 @@ def train_aic(
         Fitted Q iterations (the approaching subtask scores 10 actions).
     discount
         Discount of later confidence rises.
-    ridge
-        L2 penalty of the least-squares fits.
+    prior_count
+        Pseudo-transitions of value 0 in every cell and move, so rare cells stay near 0.
     on_scan
         Called with each scan's name once its transitions are gathered (progress).
 
     Returns
     -------
     dict
-        ``weights`` float [F, 6] (one column per move), ``feature_names``, training settings and the mean
-        one-step and ``horizon``-step values of in-view starts (a check that it learnt something).
+        ``weights`` float [cells, 6] (one column per move), training settings, and the mean best value of
+        in-view starts after one iteration and after ``horizon`` (a check that it learnt something).
     """
     if not scans:
         raise AvosError(f"{store.path}: no training scans to train AIC on; check store.json's splits.")
-    phis, nexts, rewards, legal, starts = [], [], [], [], []
+    states, nexts, rewards, legal, starts = [], [], [], [], []
     offset = 0
     for name in scans:
         f = store.scan(name, verify=False)
-        n = f.num_images
-        targets = np.flatnonzero(np.asarray(f.in_view).any(axis=0))
-        allowed = np.column_stack([np.ones(n), np.asarray(f.moves) >= 0])
-        moves = np.where(np.asarray(f.moves) >= 0, np.asarray(f.moves), np.arange(n)[:, None])
-        for row in targets:
+        n, moves = f.num_images, np.asarray(f.moves)
+        stay = np.where(moves >= 0, moves, np.arange(n)[:, None])
+        for row in np.flatnonzero(np.asarray(f.in_view).any(axis=0)):
             target = np.asarray(f.objects[:, row, :], dtype=np.float64)
-            phis.append(features(target, allowed))
-            nexts.append(offset + moves)
-            rewards.append(target[moves, 3] - target[:, 3, None])
-            legal.append(allowed[:, 1:] > 0)
+            states.append(cells(target))
+            nexts.append(offset + stay)
+            rewards.append(target[stay, 3] - target[:, 3, None])
+            legal.append(moves >= 0)
             starts.append(offset + np.flatnonzero(np.asarray(f.in_view)[:, row]))
             offset += n
         if on_scan:
             on_scan(name)
-    if not phis:
+    if not states:
         raise AvosError(f"{store.path}: the scans {', '.join(scans)} show no objects; AIC has nothing to approach.")
-    phi, nxt, reward = np.concatenate(phis), np.concatenate(nexts), np.concatenate(rewards)
+    state, nxt, reward = np.concatenate(states), np.concatenate(nexts), np.concatenate(rewards)
     ok, start = np.concatenate(legal), np.concatenate(starts)
-    gram = phi.T @ phi + ridge * len(phi) * np.eye(phi.shape[1])
-    weights = np.zeros((phi.shape[1], MOVES))
+    counts = np.stack([np.bincount(state[ok[:, a]], minlength=CELLS) for a in range(MOVES)], axis=1)
+    q = np.zeros((CELLS, MOVES))
     values = []
     for _ in range(horizon):
-        q = np.where(ok, phi @ weights, -np.inf)
-        best = q.max(axis=1)
+        best = np.where(ok, q[state], -np.inf).max(axis=1)
         target = reward + discount * best[nxt]
-        weights = np.linalg.solve(gram, phi.T @ target)  # one least-squares fit per move, same design matrix
-        values.append(float(np.where(ok, phi @ weights, -np.inf).max(axis=1)[start].mean()))
+        sums = np.stack([np.bincount(state[ok[:, a]], target[ok[:, a], a], CELLS) for a in range(MOVES)], axis=1)
+        q = sums / (counts + prior_count)
+        values.append(float(np.where(ok, q[state], -np.inf).max(axis=1)[start].mean()))
     return {
         "format": FORMAT,
-        "weights": weights,
-        "feature_names": list(FEATURE_NAMES),
+        "weights": q,
         "horizon": horizon,
         "discount": discount,
-        "ridge": ridge,
+        "prior_count": prior_count,
         "scans": list(scans),
         "proposals": store.proposals,
         "value_first": values[0],
@@ -126,7 +126,7 @@ def save_aic(path: str | Path, trained: dict) -> None:
 
 
 def load_aic(path: str | Path) -> np.ndarray:
-    """The weights [F, 6] of an ``avos train-aic`` file, or an error saying how to make one."""
+    """The Q-table [cells, 6] of an ``avos train-aic`` file, or an error saying how to make one."""
     path = Path(path)
     if not path.is_file():
         raise AvosError(f"{path}: AIC weights not found; train them with `avos train-aic --store DIR --out {path}`.")
@@ -135,14 +135,14 @@ def load_aic(path: str | Path) -> np.ndarray:
             fmt, weights = str(data["format"]), np.asarray(data["weights"], dtype=np.float64)
     except (OSError, ValueError, KeyError):
         raise AvosError(f"{path}: not an AIC weights file; train it again with `avos train-aic`.") from None
-    if fmt != FORMAT or weights.shape != (len(FEATURE_NAMES), MOVES):
+    if fmt != FORMAT or weights.shape != (CELLS, MOVES):
         raise AvosError(f"{path}: AIC weights of another format ({fmt}); train them again with `avos train-aic`.")
     return weights
 
 
 class AicPolicy:
     """The trained approach policy (``config.aic_weights``); declares when the target's confidence is above
-    ``aic_threshold``, otherwise takes the legal move of highest Q."""
+    ``aic_threshold``, otherwise takes the legal move of highest Q (the first on a tie)."""
 
     name = "aic"
 
@@ -158,8 +158,7 @@ class AicPolicy:
     def act(self, obs: dict, info: dict) -> int:
         if self.wants_to_declare(obs, info):
             return DECLARE
-        row = np.asarray(obs["objects"], dtype=np.float64)[target_row(info)][None]
-        q = (features(row, np.asarray(obs["allowed"])[None]) @ self.weights)[0]
+        q = self.weights[cells(np.asarray(obs["objects"])[target_row(info)][None])[0]]
         moves = legal_moves(obs)
         return int(moves[np.argmax(q[moves - 1])])
 

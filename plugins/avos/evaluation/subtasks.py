@@ -32,6 +32,7 @@ from avos.evaluation.runner import (
     factory_settings,
     make_method,
     run_episodes,
+    scan_groups,
     write_csv,
 )
 from avos.fileio import write_bytes_atomic, write_json_atomic
@@ -196,15 +197,26 @@ def evaluate_subtask(
     factory=make_method,
     where: str = "task list",
     on_progress: Callable[[int, int], None] | None = None,
+    scenario: str | None = None,
 ) -> dict:
     """Run subtask ``kind`` (exploration, approaching, termination); write its CSV, summary and plot.
 
     Parameters are those of :func:`avos.evaluation.search.evaluate_search`; ``budget`` is the exploration
-    episode length (approaching always runs 10 actions, termination until the oracle stops).
+    episode length (approaching always runs 10 actions, termination until the oracle stops). ``scenario``
+    (a split of the store, e.g. ``test_arrangement``, where the paper runs its subtasks) keeps only the
+    tasks in that split's scans; None keeps all.
     """
     if kind not in KINDS:
         raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
     tables = check_tasks(store, tasks, where)
+    if scenario is not None:
+        groups = scan_groups(tables.store_info)
+        if scenario not in tables.store_info.get("splits", {}):
+            splits = ", ".join(tables.store_info.get("splits", {})) or "none"
+            raise AvosError(f"{tables.store_path}: no split {scenario!r} in store.json; use one of {splits}.")
+        tasks = [t for t in tasks if groups.get(t.scan, ("", ""))[0] == scenario]
+        if not tasks:
+            raise AvosError(f"{where}: no task is in a scan of {scenario}; give that scenario's tasks.")
     run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
                      on_progress=on_progress)  # fmt: skip
     if kind == "approaching":
@@ -230,6 +242,7 @@ def evaluate_subtask(
         "seed": seed,
         "budget": run.budget,
         "repeats_random": repeats_random,
+        "scenario": scenario,
         "tasks": len(tasks),
         "baselines_config": factory_settings(factory),
         "methods": results,

@@ -47,10 +47,11 @@ class EpisodeChoice:
 
 @dataclass
 class Episode:
-    """A replayed episode: its frames (RGB uint8) and outcome."""
+    """A replayed episode: its frames at GIF size and its last frame at full size (RGB uint8), its outcome."""
 
     method: str
     frames: list[np.ndarray]
+    last: np.ndarray
     steps: int
     declared: bool
     success: bool
@@ -168,13 +169,15 @@ def replay(
             continue
         obs, info = env.reset(options={"task": choice.task})
         policy.reset(info, np.random.default_rng([choice.seed, choice.index, 0]))
-        frames = [env.render()]
+        frame = env.render()
+        frames = [shrink(frame)]  # small at once: 125 full frames of several methods would take ~1 GB
         while True:
             obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
-            frames.append(env.render())
+            frame = env.render()
+            frames.append(shrink(frame))
             if terminated or truncated:
                 break
-        episodes.append(Episode(method, frames, info["step"], bool(terminated), bool(info["is_success"])))
+        episodes.append(Episode(method, frames, frame, info["step"], bool(terminated), bool(info["is_success"])))
         if on_progress is not None:
             on_progress(k + 1, len(choice.methods))
     return episodes, notes
@@ -187,13 +190,17 @@ def png_bytes(frame: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def gif_bytes(frames: Sequence[np.ndarray], width: int = GIF_WIDTH, most: int = GIF_FRAMES) -> bytes:
-    """The frames as a looping GIF, ``width`` pixels wide, at most ``most`` frames, the last held longer."""
+def shrink(frame: np.ndarray, width: int = GIF_WIDTH) -> np.ndarray:
+    """``frame`` scaled to ``width`` pixels wide."""
+    h, w = frame.shape[:2]
+    return cv2.resize(frame, (width, round(h * width / w)), interpolation=cv2.INTER_AREA)
+
+
+def gif_bytes(frames: Sequence[np.ndarray], most: int = GIF_FRAMES) -> bytes:
+    """The frames as a looping GIF of at most ``most`` frames, the last held longer."""
     if len(frames) > most:
         frames = [frames[i] for i in np.linspace(0, len(frames) - 1, most).round().astype(int)]
-    h, w = frames[0].shape[:2]
-    size = (width, round(h * width / w))
-    images = [Image.fromarray(cv2.resize(f, size, interpolation=cv2.INTER_AREA)) for f in frames]
+    images = [Image.fromarray(f) for f in frames]
     buffer = io.BytesIO()
     durations = [FRAME_MS] * (len(images) - 1) + [LAST_FRAME_MS]
     images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0,
@@ -205,7 +212,7 @@ def write_episode_files(episodes: Sequence[Episode], out: Path) -> tuple[Path, l
     """Write the snapshot (``fig3_snapshot.png``: the last frame of the first method's episode) and one GIF per
     method (``episodes/<k>_<method>.gif``) under ``out``; returns their paths."""
     snapshot = out / "fig3_snapshot.png"
-    write_bytes_atomic(snapshot, png_bytes(episodes[0].frames[-1]))
+    write_bytes_atomic(snapshot, png_bytes(episodes[0].last))
     gifs = []
     for k, e in enumerate(episodes):
         safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in e.method)
