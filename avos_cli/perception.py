@@ -101,7 +101,10 @@ def bench_features(
     cores: int = typer.Option(2, help="Cores (workers) the projection assumes."),
     json_out: Path = typer.Option(None, "--json", help="Also write the figures to this JSON file."),
 ) -> None:
-    """Seconds per image of each stage, and projected cache-features times for the tiny and paper worlds."""
+    """Seconds per image of each stage; projected cache-features times for this world and the presets of its size.
+
+    Run it on a tiny world for the tiny preset's figure and on a small world for the paper preset's (both 480×270).
+    """
     from avos.dataset.world import open_world
     from avos.perception.bench import bench_features as run
     from avos.perception.bench import preset_image_counts, projected_seconds
@@ -109,8 +112,10 @@ def bench_features(
 
     figures = run(str(world), str(classifier), images_per_scan=images_per_scan)
     opened = open_world(world)
-    sizes = {f"this world ({world.name})": sum(len(opened.scan(s)) for s in opened.scan_names)}
-    sizes.update({f"{name} preset": count for name, count in preset_image_counts().items()})
+    sizes = {f"this world ({world.name})": [len(opened.scan(s)) for s in opened.scan_names]}
+    camera = opened.scan(opened.scan_names[0]).intrinsics
+    presets = preset_image_counts(camera.width, camera.height)
+    sizes.update({f"{name} preset ({camera.width}×{camera.height})": n for name, n in presets.items()})
     table = Table(
         title=f"CPU ms per image on one core, {figures['images']} images "
         f"(models load in {figures['load_seconds']:.1f} s)"
@@ -128,13 +133,13 @@ def bench_features(
     for method in figures["methods"]:
         projection.add_column(method, justify="right")
     figures["projected_seconds"] = {}
-    for name, images in sizes.items():
+    for name, scan_images in sizes.items():
         seconds = {
-            m: projected_seconds(v["per_image"]["total"], images, cores, figures["load_seconds"])
+            m: projected_seconds(v["per_image"]["total"], scan_images, cores, figures["load_seconds"])
             for m, v in figures["methods"].items()
         }
-        figures["projected_seconds"][name] = {"images": images, **seconds}
-        projection.add_row(name, str(images), *(_duration(s) for s in seconds.values()))
+        figures["projected_seconds"][name] = {"images": sum(scan_images), **seconds}
+        projection.add_row(name, str(sum(scan_images)), *(_duration(s) for s in seconds.values()))
     console.print(projection)
     if json_out:
         json_out.write_text(json.dumps(figures, indent=1) + "\n")

@@ -86,7 +86,13 @@ def test_random_is_uniform_over_the_7_actions_and_seeded(context, env, tiny_worl
     policy.reset(info, np.random.default_rng(1))
     counts = np.bincount([policy.act(obs, info) for _ in range(7000)], minlength=7)
     assert counts.min() > 850 and counts.max() < 1150
-    declares = [policy.wants_to_declare(obs, info) for _ in range(2000)]
+    # termination: one coin per episode, the same answer at every pose, declaring in half the episodes
+    declares = []
+    for seed in range(2000):
+        policy.reset(info, np.random.default_rng(seed))
+        answers = {policy.wants_to_declare(obs, info) for _ in range(5)}
+        assert len(answers) == 1
+        declares.append(answers.pop())
     assert 0.45 < np.mean(declares) < 0.55
     first, _, _ = run(policy, env, task, seed=3, steps=30)
     again, _, _ = run(policy, env, task, seed=3, steps=30)

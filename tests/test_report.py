@@ -14,7 +14,7 @@ from avos.evaluation.search import evaluate_search, summarize_search
 from avos.evaluation.subtasks import summarize_approaching, summarize_exploration, summarize_termination
 from avos.fileio import write_json_atomic
 from avos.report.build import build_report
-from avos.report.episodes import choose_episode, replay
+from avos.report.episodes import GIF_FRAMES, choose_episode, replay
 from avos.report.inputs import find_outputs
 from avos.report.tables import fmt_rate
 from PIL import Image
@@ -203,7 +203,7 @@ def test_episodes_replay_the_csv_and_animate(tmp_path):
     longest = max(episodes, key=lambda e: e.steps)
     assert longest.steps >= 2
     with Image.open(gifs[[e.method for e in episodes].index(longest.method)]) as gif:
-        assert gif.n_frames == min(longest.steps + 1, 48) and gif.n_frames > 1
+        assert gif.n_frames == min(longest.steps + 1, GIF_FRAMES) and gif.n_frames > 1
     with Image.open(tmp_path / "report" / "fig3_snapshot.png") as snapshot:
         assert snapshot.size == (960, 560)
     text = page.read_text()

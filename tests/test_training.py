@@ -97,3 +97,13 @@ def test_paper_and_quick_configs_load_and_build(store):
     obs = env.reset()
     action, state = model.predict(obs, None, np.ones(2, bool), deterministic=True)
     assert action.shape == (2,) and state[0].shape == (1, 2, 256)
+
+
+def test_same_seed_trains_the_same_agent(store, tmp_path):
+    for name in ("a", "b"):
+        train("configs/ci.yaml", store, tmp_path / name, TINY)
+    curves = [(tmp_path / n / "seed_0" / "curve.csv").read_text() for n in ("a", "b")]
+    assert curves[0] == curves[1]
+    models = [DRQN.load(tmp_path / n / "model.zip") for n in ("a", "b")]
+    for p, q in zip(models[0].policy.parameters(), models[1].policy.parameters(), strict=True):
+        assert torch.equal(p, q)

@@ -24,6 +24,7 @@ from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
 from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
+from avos.store import open_store
 
 
 class NetSettings(Strict):
@@ -141,6 +142,12 @@ class _Monitor(BaseCallback):
         self.next_validation = 0
         self.next_checkpoint = cfg.train.checkpoint_every
         self.best = _read_json(run / "best.json").get("success", -1.0)
+        self.loss = float("nan")
+
+    def _last_loss(self) -> float:
+        """The latest training loss (the logger forgets its values at every dump)."""
+        self.loss = self.model.logger.name_to_value.get("train/loss", self.loss)
+        return self.loss
 
     def _train_success(self) -> float:
         buf = self.model.ep_success_buffer
@@ -151,8 +158,14 @@ class _Monitor(BaseCallback):
         if steps >= self.next_validation:
             self.next_validation = steps + self.cfg.train.validate_every
             val = success_rate(self.model, self.tables, self.tasks, self.cfg.env)
-            loss = self.model.logger.name_to_value.get("train/loss", float("nan"))
-            _append_curve(self.run / "curve.csv", steps, self._train_success(), val, loss, self.model.exploration_rate)
+            _append_curve(
+                self.run / "curve.csv",
+                steps,
+                self._train_success(),
+                val,
+                self._last_loss(),
+                self.model.exploration_rate,
+            )
             self.logger.record("eval/validation_success", val)
             if val > self.best:
                 self.best = val
@@ -162,8 +175,7 @@ class _Monitor(BaseCallback):
             self.next_checkpoint = steps + self.cfg.train.checkpoint_every
             save_checkpoint(self.model, self.run)
         if self.on_progress:
-            loss = self.model.logger.name_to_value.get("train/loss", float("nan"))
-            self.on_progress({"steps": steps, "success": self._train_success(), "loss": loss,
+            self.on_progress({"steps": steps, "success": self._train_success(), "loss": self._last_loss(),
                               "eps": self.model.exploration_rate, "validation": self.best})  # fmt: skip
         limit = self.cfg.train.time_limit_minutes
         return limit is None or time.monotonic() - self.started < limit * 60
@@ -296,7 +308,10 @@ def train(
         cfg = load_config(TrainConfig, config, overrides)
         out.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out / "config.yaml", dump_config(cfg))
-        write_json_atomic(out / "run.json", {"seeds": seeds, "store": str(store)})
+        proposals = open_store(store).proposals  # also refuses a folder that is no store, before any work
+        write_json_atomic(
+            out / "run.json", {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals}
+        )
     results = []
     for k in range(seeds):
         seed = cfg.train.seed + k

@@ -80,9 +80,13 @@ class SensorModel:
     @classmethod
     def calibrate(cls, store: FeatureStore, bins: int, miss: float | None = None) -> SensorModel:
         """Measure the model on the store's training scans (histograms with one pseudo-count per bin)."""
-        scans = list(store.splits.get("train", {}))
+        cached = set(store.scan_names())
+        scans = [s for s in store.splits.get("train", {}) if s in cached]
         if not scans:
-            raise AvosError(f"{store.path}: no training scans to calibrate the bayesian sensor model on.")
+            raise AvosError(
+                f"{store.path}: holds none of the training scans the bayesian planner calibrates its sensor "
+                "model on; run `avos cache-features` for the world's training scans too."
+            )
         on, off = np.zeros(bins), np.zeros(bins)
         in_view = not_on = 0
         for name in scans:

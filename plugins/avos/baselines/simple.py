@@ -17,7 +17,11 @@ MOVES = np.arange(1, NUM_ACTIONS)
 
 
 class RandomPolicy:
-    """Uniform over the 7 actions; in the termination subtask, declares with probability 0.5."""
+    """Uniform over the 7 actions; in the termination subtask, declares with probability 0.5.
+
+    The termination protocol asks at every pose of the oracle's path, so the coin is tossed once per episode
+    (a fresh toss at each pose would declare far more often than half the time).
+    """
 
     name = "random"
 
@@ -26,12 +30,13 @@ class RandomPolicy:
 
     def reset(self, info: dict, rng: np.random.Generator) -> None:
         self.rng = rng
+        self.declares = bool(rng.random() < self.declare_p)
 
     def act(self, obs: dict, info: dict) -> int:
         return int(self.rng.integers(NUM_ACTIONS))
 
     def wants_to_declare(self, obs: dict, info: dict) -> bool:
-        return bool(self.rng.random() < self.declare_p)
+        return self.declares
 
 
 class ThresholdPolicy:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,15 @@ class DrqnPolicy:
         if not path.is_file():
             raise AvosError(f"{path}: no trained model; give a run folder written by `avos train` (ours:RUN).")
         self.name = f"ours:{run}"
+        run_info = Path(run) / "run.json"
+        trained_on = json.loads(run_info.read_text()).get("proposals") if run_info.is_file() else None
+        store_proposals = tables.store_info.get("proposals")
+        if trained_on and trained_on != store_proposals:
+            raise AvosError(
+                f"{run_info}: the agent was trained on {trained_on!r} proposals, the store {tables.store_path} holds "
+                f"{store_proposals!r}; evaluate each agent on a store of its own proposal type (the paper trains one "
+                "agent per type)."
+            )
         self.model = DRQN.load(path, device="cpu")
         space = self.model.observation_space
         want = space["view"].shape[0]

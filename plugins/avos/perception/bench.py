@@ -55,25 +55,32 @@ def bench_features(
     return {"images": n, "load_seconds": load_seconds, "methods": results}
 
 
-def preset_image_counts(presets: tuple[str, ...] = ("tiny", "small", "paper"), seed: int = 0) -> dict[str, int]:
-    """Images in each synthetic world preset, from its layouts and pose graphs (nothing is rendered)."""
+def preset_image_counts(width: int, height: int, seed: int = 0) -> dict[str, list[int]]:
+    """Images per scan of each synthetic world preset at ``width``×``height`` (layouts only, nothing rendered).
+
+    Only presets of that resolution are listed: time per image depends on it (selective search runs at 5/12
+    of the width), so a benchmark on a world projects only to worlds of its own resolution.
+    """
     from avos.synthetic.posegraph import HEADINGS, build_pose_graph
     from avos.synthetic.scan import layout_scan
     from avos.synthetic.scene import free_floor
     from avos.synthetic.world import PRESETS, world_specs
 
     counts = {}
-    for preset in presets:
-        counts[preset] = 0
+    for preset in (name for name, p in PRESETS.items() if (p.width, p.height) == (width, height)):
+        counts[preset] = []
         for split in world_specs(PRESETS[preset], seed).values():
             for spec in split.values():
                 apartment, arrangement, rngs = layout_scan(spec)
                 clearance, bounds = free_floor(apartment, arrangement)
                 positions, _ = build_pose_graph(clearance, bounds, spec.spacing, rngs["positions"])
-                counts[preset] += len(positions) * HEADINGS
+                counts[preset].append(len(positions) * HEADINGS)
     return counts
 
 
-def projected_seconds(per_image: float, images: int, cores: int, load_seconds: float) -> float:
-    """Wall time of ``cache-features --workers cores`` for ``images`` images (scans spread over the cores)."""
-    return images * per_image / cores + load_seconds
+def projected_seconds(per_image: float, scan_images: list[int], cores: int, load_seconds: float) -> float:
+    """Wall time of ``cache-features --workers cores`` for scans of ``scan_images`` images.
+
+    A scan is one work unit, so the largest scan bounds the time from below, however many cores there are.
+    """
+    return max(sum(scan_images) / cores, max(scan_images)) * per_image + load_seconds

@@ -11,6 +11,7 @@ as an uninterrupted one.
 from __future__ import annotations
 
 import functools
+import os
 import shutil
 import time
 from collections.abc import Callable
@@ -56,9 +57,20 @@ def single_thread() -> None:
     cv2.setNumThreads(1)
 
 
-@functools.lru_cache(maxsize=2)
 def _models(classifier: str, embedding: str, weights: str | None) -> tuple[InstanceClassifier, EmbeddingModel]:
+    """The models, loaded once per process (and again if the classifier file is replaced)."""
+    stamp = os.stat(classifier).st_mtime_ns if os.path.exists(classifier) else None
+    return _load_models(classifier, stamp, embedding, weights)
+
+
+@functools.lru_cache(maxsize=2)
+def _load_models(classifier: str, stamp: int | None, embedding: str, weights: str | None):
     return load_classifier(classifier), load_embedding_model(embedding, weights)
+
+
+@functools.lru_cache(maxsize=2)
+def _proposer(method: str, proposals_file: str | None):
+    return make_proposer(method, proposals_file)  # a proposals file is read once per worker, not per scan
 
 
 def job_settings(job: CacheJob, classifier_sha: str, embedder: EmbeddingModel) -> dict:
@@ -83,7 +95,7 @@ def cache_scan(job: CacheJob, scan_name: str, settings: dict) -> tuple[str, int,
     if classifier.sha256 != settings["classifier_sha256"]:
         raise AvosError(f"{job.classifier}: the classifier file changed during the run; run it again.")
     scan = open_world(job.world).scan(scan_name)
-    propose = make_proposer(job.proposals, job.proposals_file)
+    propose = _proposer(job.proposals, job.proposals_file)
     arrays, size = scan_features(scan, propose, classifier, embedder)
     full = settings | {"source_sha256": scan_checksum(scan), "image_size": list(size)}
     write_scan_features(Path(job.out) / scan_name, scan_name, scan.image_names, arrays, full)
@@ -129,7 +141,7 @@ def cache_features(
     world = open_world(job.world)
     if job.proposals not in METHODS:
         raise AvosError(f"--proposals {job.proposals!r}: unknown; use one of {', '.join(METHODS)}.")
-    make_proposer(job.proposals, job.proposals_file)  # refuse a bad proposals file before any work
+    _proposer(job.proposals, job.proposals_file)  # refuse a bad proposals file before any work
     single_thread()
     classifier, embedder = _models(job.classifier, job.embedding, job.embedding_weights)
     settings = job_settings(job, classifier.sha256, embedder)

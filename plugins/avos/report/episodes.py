@@ -24,7 +24,7 @@ from avos.fileio import write_bytes_atomic
 from avos.report.inputs import EvalOutput, method_order
 
 GIF_WIDTH = 400  # frames are shrunk (from 960 px wide) and thinned to keep the inlined page small
-GIF_FRAMES = 48  # at most; a longer episode shows evenly spaced poses, its start and end included
+GIF_FRAMES = 40  # at most; a longer episode shows evenly spaced poses, its start and end included
 FRAME_MS, LAST_FRAME_MS = 300, 2000
 
 
