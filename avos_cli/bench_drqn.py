@@ -9,7 +9,7 @@ from avos_cli.console import console, progress
 
 
 def drqn_cartpole(
-    steps: int = typer.Option(50_000, help="Environment steps each algorithm trains for."),
+    steps: int = typer.Option(60_000, help="Environment steps each algorithm trains for."),
     seed: list[int] = typer.Option([0], help="Seed (repeat the option for several); both algorithms get each."),
     eval_every: int = typer.Option(10_000, help="Evaluate every this many steps."),
     episodes: int = typer.Option(20, help="Greedy episodes per evaluation."),

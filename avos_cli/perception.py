@@ -18,7 +18,7 @@ def train_classifier(
     out: Path = typer.Option(
         ..., help="Classifier file to write (an accuracy report goes beside it as FILE.eval.json)."
     ),
-    products: Path = typer.Option(None, help="Product images <instance name>/*.png [default: WORLD/products]."),
+    products: Path = typer.Option(None, help="Product images <instance name>/*.png (default: WORLD/products)."),
     seed: int = typer.Option(0, help="Seed of the augmentation, initialisation and batch order."),
     samples: int = typer.Option(30000, help="Synthetic training crops per draw."),
     epochs: int = typer.Option(8, help="Passes over the training crops."),
@@ -61,8 +61,8 @@ def cache_features(
     workers: int = typer.Option(2, help="Worker processes (one scan each)."),
     proposals_file: Path = typer.Option(
         None,
-        help='For --proposals file: JSON {"<image>.jpg": [[xmin, ymin, xmax, ymax], ...]} or NPZ of [k, 4] '
-        "arrays keyed by image name, full-size pixels, every image listed.",
+        help='For --proposals file: JSON {"<image>.jpg": \\[\\[xmin, ymin, xmax, ymax], ...]} or NPZ of '
+        "\\[k, 4] arrays keyed by image name; full-size pixels; every image listed.",
     ),
     embedding: str = typer.Option("efficientnet-lite0", help="efficientnet-lite0 | inception-v3."),
     embedding_weights: Path = typer.Option(None, help="Weights file for --embedding inception-v3."),

@@ -347,5 +347,5 @@ def test_paper_sized_network_runs_an_update():
 @pytest.mark.slow
 def test_solves_cartpole_without_velocities():
     # the benchmark's DRQN settings and budget (avos bench drqn-cartpole), 20 greedy episodes at the end
-    result = run("drqn", 50_000, seed=0, eval_every=10_000)
+    result = run("drqn", 60_000, seed=0, eval_every=10_000)
     assert result.mean_reward >= 450, result

@@ -23,7 +23,8 @@ from typer.testing import CliRunner
 from avos_cli.main import app
 from tests.test_eval import make_store, some_tasks
 
-OURS = "ours:runs/quick"
+OURS = "ours:runs/gt"
+OURS_RPN = "ours:runs/ss"  # one agent per proposal type, as in the paper: one row "Ours"
 
 
 def search_rows(successes: dict[tuple[str, str, str], list[int | None]]) -> list[dict]:
@@ -59,9 +60,9 @@ GT = {
     ("random", "test_apartment", "medium"): [6, None, None, None],
 }
 RPN = {
-    (OURS, "test_arrangement", "simple"): [11, None, None, None],
+    (OURS_RPN, "test_arrangement", "simple"): [11, None, None, None],
     ("bayesian", "test_arrangement", "simple"): [40, 41, None, None],
-    (OURS, "test_apartment", "medium"): [7, None, None, None],
+    (OURS_RPN, "test_apartment", "medium"): [7, None, None, None],
     ("random", "test_apartment", "medium"): [3, None, None, None],
 }
 
@@ -85,12 +86,12 @@ def outputs(tmp_path_factory):
                 for m, s, c0 in ((OURS, True, 0.2), (OURS, False, 0.1), ("aic", False, 0.3))]  # fmt: skip
     folders.append(write_output(root / "approach", "approaching", "gt", approach,
                                 summarize_approaching(approach, [OURS, "aic"])))  # fmt: skip
-    for proposals in ("gt", "selective-search"):
+    for proposals, ours in (("gt", OURS), ("selective-search", OURS_RPN)):
         term = [{"method": m, "swapped": k % 2 == 1, "success": s}
-                for m, wins in ((OURS, [1, 1, 1, 0]), ("certainty-threshold", [1, 0, 1, 0]))
+                for m, wins in ((ours, [1, 1, 1, 0]), ("certainty-threshold", [1, 0, 1, 0]))
                 for k, s in enumerate(map(bool, wins))]  # fmt: skip
         folders.append(write_output(root / f"term-{proposals}", "termination", proposals, term,
-                                    summarize_termination(term, [OURS, "certainty-threshold"])))  # fmt: skip
+                                    summarize_termination(term, [ours, "certainty-threshold"])))  # fmt: skip
     return folders
 
 
@@ -148,7 +149,7 @@ def test_table_two_per_difficulty_and_tables_three_four(report):
     assert three[1][1] == f"**{rate_text(2, 2)}**" and three[1][2] == rate_text(0, 2)
     four = table_rows(markdown, "Table IV.")
     assert [r[0] for r in four] == ["RPN (selective search)", "Ground truth"]
-    assert four[1][1:] == [f"**{rate_text(3, 4)}**", rate_text(2, 4)]  # best of each row
+    assert four[0][1:] == four[1][1:] == [f"**{rate_text(3, 4)}**", rate_text(2, 4)]  # best of each row
     fig5 = table_rows(markdown, "Fig. 5 in numbers")
     assert fig5[0][:4] == ["Ours", "all", "2", ""] and fig5[1][:4] == ["", "successful", "1", ".500"]
     assert fig5[0][4] == fmt_rate(0.15) and fig5[3][0] == "AIC"
@@ -208,6 +209,16 @@ def test_episodes_replay_the_csv_and_animate(tmp_path):
         assert snapshot.size == (960, 560)
     text = page.read_text()
     assert text.count("data:image/gif;base64,") == 2 and "data:image/png;base64," in text
+
+
+def test_several_runs_of_the_agent_get_a_row_each(tmp_path):
+    rows = [{"method": m, "swapped": False, "success": True} for m in ("ours:runs/a", "ours:runs/b", "random")]
+    summary = summarize_termination(rows, ["ours:runs/a", "ours:runs/b", "random"])
+    folder = write_output(tmp_path / "term", "termination", "gt", rows, summary)
+    build_report([folder], tmp_path / "r", episodes=False)
+    lines = (tmp_path / "r" / "report.md").read_text().splitlines()
+    header = next(line for line in lines if "Object proposals" in line)
+    assert header == "| Object proposals | Ours (a) | Ours (b) | Random |"
 
 
 def test_missing_store_is_a_note_not_a_failure(outputs, tmp_path):

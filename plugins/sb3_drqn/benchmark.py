@@ -60,18 +60,18 @@ def linear(start: float) -> Callable[[float], float]:
     return schedule
 
 
-#: DRQN settings for this task, found on short runs (30k–50k steps, seed 0).
+#: DRQN settings for this task, from short runs (30k–60k steps, seed 0). Whole episodes are replayed from a
+#: zero state, as the agent acts: shorter windows (16 or 32 steps after an 8- or 32-step burn-in) learned as
+#: fast but their greedy policy was no steadier.
 DRQN_CARTPOLE: dict[str, Any] = dict(
-    n_envs=4,
-    learning_rate=linear(5e-4),
-    batch_size=32,
-    sampler="window",
-    max_len=16,
-    burn_in=8,
+    n_envs=8,
+    learning_rate=linear(1e-3),
+    batch_size=16,
+    sampler="episode",
     gamma=0.99,
     n_steps=3,
-    train_freq=4,
-    tau=0.005,
+    train_freq=8,
+    tau=0.01,
     target_update_interval=1,
     buffer_size=2000,
     learning_starts=1000,

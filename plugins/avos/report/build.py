@@ -24,6 +24,7 @@ from avos.report.inputs import (
     method_order,
     proposal_label,
     results_of,
+    scenario_label,
 )
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
 
@@ -72,22 +73,23 @@ def figure_results(outputs: Sequence[EvalOutput], protocol: str) -> dict:
 
 
 def inputs_table(outputs: Sequence[EvalOutput]) -> Table:
-    """What each input holds: protocol, proposal type, store, tasks, seed and methods."""
+    """What each input holds: protocol, proposal type, scenarios, store, tasks, seed and methods."""
     rows = []
     for o in outputs:
         s = o.summary
         names = list(o.methods)
         rows.append(
-            [Cell(o.protocol), Cell(proposal_label(o.proposals)), Cell(str(s.get("store", "?"))),
+            [Cell(o.protocol), Cell(proposal_label(o.proposals)),
+             Cell(scenario_label(s["scenario"]) if s.get("scenario") else "all"), Cell(str(s.get("store", "?"))),
              Cell(str(s.get("tasks", "?"))), Cell(str(s.get("seed", "?"))),
-             Cell(", ".join(method_label(m, names) for m in method_order(names)))]
+             Cell(", ".join(m if m.startswith("ours:") else method_label(m, names) for m in method_order(names)))]
         )  # fmt: skip
     return Table(
         key="inputs",
         title="Inputs.",
-        columns=["Protocol", "Proposals", "Store", "Tasks", "Seed", "Methods"],
+        columns=["Protocol", "Proposals", "Scenarios", "Store", "Tasks", "Seed", "Methods"],
         rows=rows,
-        lead=6,
+        lead=7,
         sources=list(outputs),
     )
 

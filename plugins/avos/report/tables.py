@@ -102,6 +102,31 @@ def _methods(results: Sequence[Results]) -> list[str]:
     return method_order([m for r in results for m in r.methods])
 
 
+def _rows(results: Sequence[Results]) -> list[tuple[str, dict[str, str]]]:
+    """The method rows of a table: (label, proposal type → method name), in the paper's order.
+
+    The agent is one row "Ours" when each proposal type has at most one run (one agent is trained per proposal
+    type), else one row per run.
+    """
+    names = _methods(results)
+    ours = [m for m in names if m.startswith("ours:")]
+    rows = []
+    if all(sum(m.startswith("ours:") for m in r.methods) <= 1 for r in results):
+        picks = {r.proposals: m for r in results for m in r.methods if m.startswith("ours:")}
+        rows += [("Ours", picks)] if picks else []
+    else:
+        rows += [(method_label(m, ours), {r.proposals: m for r in results if m in r.methods}) for m in ours]
+    for m in names:
+        if not m.startswith("ours:"):
+            rows.append((method_label(m, names), {r.proposals: m for r in results if m in r.methods}))
+    return rows
+
+
+def _result(r: Results, picks: dict[str, str]) -> dict | None:
+    """The result of a row's method in ``r`` (None when the method did not run there)."""
+    return r.methods.get(picks.get(r.proposals, ""))
+
+
 def _sources(results: Sequence[Results]) -> list[EvalOutput]:
     return [o for r in results for o in r.sources]
 
@@ -135,14 +160,13 @@ def table_one(outputs: Sequence[EvalOutput]) -> Table | None:
     search = results_of(outputs, "search")
     if not search:
         return None
-    methods = _methods(search)
     rows = []
     for scenario in _scenarios(search):
         block = []
-        for method in methods:
-            cells = [Cell(scenario_label(scenario) if not block else ""), Cell(method_label(method, methods))]
+        for label, picks in _rows(search):
+            cells = [Cell(scenario_label(scenario) if not block else ""), Cell(label)]
             for r in search:
-                cells += search_cells(_dig(r.methods.get(method), scenario, "all"))
+                cells += search_cells(_dig(_result(r, picks), scenario, "all"))
             block.append(cells)
         rows += bold_columns(block, start=2)
     return Table(
@@ -160,7 +184,6 @@ def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
     """Table II: search success (SR) and length per difficulty, column pairs per proposal type and difficulty;
     for the new object arrangement (as in the paper) and any other scenario of several difficulties."""
     search = results_of(outputs, "search")
-    methods = _methods(search)
     tables = []
     for scenario in _scenarios(search):
         columns = []  # (results, difficulty)
@@ -172,10 +195,10 @@ def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
         if not columns or (scenario != "test_arrangement" and len({d for _, d in columns}) < 2):
             continue
         rows = []
-        for method in methods:
-            cells = [Cell(method_label(method, methods))]
+        for label, picks in _rows(search):
+            cells = [Cell(label)]
             for r, d in columns:
-                cells += search_cells(_dig(r.methods.get(method), scenario, d, "all"))
+                cells += search_cells(_dig(_result(r, picks), scenario, d, "all"))
             rows.append(cells)
         tables.append(
             Table(
@@ -197,17 +220,17 @@ def table_three(outputs: Sequence[EvalOutput]) -> Table | None:
     explore = results_of(outputs, "exploration")
     if not explore:
         return None
-    methods = _methods(explore)
     columns, groups = [], []  # (results, group); (label, span)
     for r in explore:
         found = difficulty_order(g for m in r.methods.values() for g in m if g != "all")
-        columns += [(r, d) for d in found] + [(r, "all")]
-        groups.append((proposal_label(r.proposals), len(found) + 1))
+        found += ["all"] if len(found) != 1 else []  # over all difficulties, when there are several
+        columns += [(r, d) for d in found]
+        groups.append((proposal_label(r.proposals), len(found)))
     rows = []
-    for method in methods:
-        cells = [Cell(method_label(method, methods))]
+    for label, picks in _rows(explore):
+        cells = [Cell(label)]
         for r, group in columns:
-            g = r.methods.get(method, {}).get(group)
+            g = (_result(r, picks) or {}).get(group)
             cells.append(rate_cell(g["success_rate"], g["ci"]) if g else Cell("–"))
         rows.append(cells)
     budgets = sorted({b for r in explore for b in r.budgets}, key=str)
@@ -228,18 +251,18 @@ def table_four(outputs: Sequence[EvalOutput]) -> Table | None:
     term = results_of(outputs, "termination")
     if not term:
         return None
-    methods = _methods(term)
+    methods = _rows(term)
     rows = []
     for r in term:
-        cells = [
-            rate_cell(r.methods[m]["all"]["success_rate"], r.methods[m]["all"]["ci"]) if m in r.methods else Cell("–")
-            for m in methods
-        ]
+        cells = []
+        for _, picks in methods:
+            result = _result(r, picks)
+            cells.append(rate_cell(result["all"]["success_rate"], result["all"]["ci"]) if result else Cell("–"))
         rows.append([Cell(proposal_label(r.proposals))] + bold_best(cells))
     return Table(
         key="table4",
         title="Table IV. Success rate in active termination. Best in bold.",
-        columns=["Object proposals"] + [method_label(m, methods) for m in methods],
+        columns=["Object proposals"] + [label for label, _ in methods],
         rows=rows,
         sources=_sources(term),
     )
@@ -252,11 +275,13 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
     approach = results_of(outputs, "approaching")
     if not approach:
         return None
-    methods = _methods(approach)
     rows = []
     for r in approach:
         suffix = f" ({proposal_label(r.proposals)})" if len(approach) > 1 else ""
-        for method in (m for m in methods if m in r.methods):
+        for label, picks in _rows(approach):
+            method = picks.get(r.proposals)
+            if method is None:
+                continue
             result = r.methods[method]
             parts = ("all", "successful", "unsuccessful") if method.startswith("ours:") else ("all",)
             for part in parts:
@@ -267,7 +292,7 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
                     share = 1 - share
                 rows.append(
                     [
-                        Cell(method_label(method, methods) + suffix if part == "all" else ""),
+                        Cell(label + suffix if part == "all" else ""),
                         Cell(part),
                         Cell(str(p["episodes"])),
                         Cell("" if part == "all" else fmt_rate(share)),

@@ -200,6 +200,7 @@ CATALOGUE = {
     "nightstand": ((0.4, 0.5), 0.4, 0.55, (0.55,)),
     "wardrobe": ((0.9, 1.4), 0.6, 2.0, ()),
 }
+SURFACE_KINDS = ("counter", "shelf", "cabinet", "desk", "tv_stand", "nightstand")
 CENTRE_PIECES = {"table": ((0.9, 1.6), (0.7, 1.0), 0.75), "coffee_table": ((0.8, 1.2), (0.5, 0.7), 0.42)}
 SURFACE_MARGIN = 0.06
 
@@ -276,6 +277,15 @@ def furnish(
         if piece:
             furniture.append(piece)
             taken.append(piece.rect)
+        # Things stand on furniture: a room whose pieces have no surface gets one that has (else all its objects
+        # would end up on the floor, where a camera at 1 m sees them only from afar).
+        in_room = [f for f in furniture if f.rect.overlaps(room)]
+        for kind in SURFACE_KINDS if not any(f.surfaces for f in in_room) else ():
+            piece = _against_wall(kind, room, rng, taken, int(rng.integers(0, 4)))
+            if piece:
+                furniture.append(piece)
+                taken.append(piece.rect)
+                break
     return furniture
 
 
