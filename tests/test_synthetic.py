@@ -119,7 +119,9 @@ def test_cli_world_and_stats(tiny_world_path, tmp_path):
     assert world["preset"] == "tiny" and world["width"] == 96
     splits = json.loads((tiny_world_path / "splits.json").read_text())
     assert set(splits) == {"train", "test_arrangement", "test_apartment"}
-    assert len(list((tiny_world_path / "products" / "red_cup").glob("*.png"))) == 24
+    tiny = PRESETS["tiny"]
+    views = tiny.product_azimuths * len(tiny.product_elevations)
+    assert len(list((tiny_world_path / "products" / "red_cup").glob("*.png"))) == views
     runner = CliRunner()
     # running again keeps the scans (resume) and refuses another world in the same folder
     before = _digest(tiny_world_path / "Home_101_1")

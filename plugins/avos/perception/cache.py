@@ -152,6 +152,7 @@ def cache_features(
     for name in names:
         expected = settings | {"source_sha256": scan_checksum(world.scan(name))}
         (skipped if is_done(out / name, expected) else todo).append(name)
+    todo.sort(key=lambda s: -len(world.scan(s)))  # largest first: the workers finish closer together
     if on_start:
         on_start(sum(len(world.scan(s)) for s in todo), sum(len(world.scan(s)) for s in skipped))
     for _, (name, count, seconds) in run_units(cache_scan, [(job, s, settings) for s in todo], workers):
