@@ -47,9 +47,7 @@ def make_world_command(
 
 def world_stats_command(
     world: Path = typer.Argument(..., help="An AVD-format world (real AVD or `avos make-world` output)."),
-    out: Path = typer.Option(
-        None, help="Folder for stats.json, contact_sheet.png and maps (default: WORLD/stats)."
-    ),
+    out: Path = typer.Option(None, help="Folder for stats.json, contact_sheet.png and maps (default: WORLD/stats)."),
     tasks: int = typer.Option(300, help="Random starts per scan for the calibration figures."),
     seed: int = typer.Option(0, help="Fixes the random starts."),
 ) -> None:
@@ -105,9 +103,7 @@ def bench_world_command(
             shutil.rmtree(folder, ignore_errors=True)
         console.print(f"run {r + 1}: {times[-1]:.1f} s, {images} images")
     median = statistics.median(times)
-    console.print(
-        f"make-world --preset {preset} --workers {workers}: median {median:.1f} s over {repeats} runs"
-    )
+    console.print(f"make-world --preset {preset} --workers {workers}: median {median:.1f} s over {repeats} runs")
     print(json.dumps({"preset": preset, "workers": workers, "median_s": round(median, 2), "runs_s": times}))
 
 

@@ -14,9 +14,7 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
-def run_units(
-    fn: Callable[..., T], units: Iterable[tuple[Any, ...]], workers: int = 1
-) -> Iterator[tuple[int, T]]:
+def run_units(fn: Callable[..., T], units: Iterable[tuple[Any, ...]], workers: int = 1) -> Iterator[tuple[int, T]]:
     """Run ``fn(*unit)`` for every unit; yield ``(index, result)`` as each finishes.
 
     Parameters

@@ -252,9 +252,7 @@ def open_store(store_dir: str | Path, proposals: str | None = None) -> FeatureSt
     except json.JSONDecodeError:
         raise AvosError(f"{path}: truncated or not JSON; {RERUN}.") from None
     if info.get("schema_version") != SCHEMA_VERSION:
-        raise AvosError(
-            f"{path}: schema version {info.get('schema_version')} is not {SCHEMA_VERSION}; {RERUN}."
-        )
+        raise AvosError(f"{path}: schema version {info.get('schema_version')} is not {SCHEMA_VERSION}; {RERUN}.")
     if proposals is not None and info.get("proposals") != proposals:
         raise AvosError(f"{path}: built with proposals={info.get('proposals')!r}, not {proposals!r}; {RERUN}.")
     return FeatureStore(path=store_dir, info=info)

@@ -143,9 +143,7 @@ class Scan:
         """Image ``i`` as uint8 RGB [H, W, 3]."""
         bgr = cv2.imread(str(self.rgb_path(i)), cv2.IMREAD_COLOR)
         if bgr is None:
-            raise AvosError(
-                f"{self.rgb_path(i)} cannot be read as an image: regenerate or re-download the scan."
-            )
+            raise AvosError(f"{self.rgb_path(i)} cannot be read as an image: regenerate or re-download the scan.")
         return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
     def depth(self, i: int) -> np.ndarray:
@@ -225,9 +223,7 @@ def _read_annotations(file: Path) -> dict:
 def _check_names(path: Path, names: list[str]) -> None:
     for name in names:
         if not IMAGE_NAME.fullmatch(name):
-            raise AvosError(
-                f"{path / 'annotations.json'}: image name {name!r} is not an AVD name (15 digits + .jpg)."
-            )
+            raise AvosError(f"{path / 'annotations.json'}: image name {name!r} is not an AVD name (15 digits + .jpg).")
     for name in names:
         if scan_name_of_image(name) != path.name:
             raise AvosError(
@@ -285,9 +281,7 @@ def _check_files_exist(path: Path, names: list[str]) -> None:
         present = _listing(path / folder)
         for name in names:
             if file_of(name) not in present:
-                raise AvosError(
-                    f"{path / folder / file_of(name)} (image {name}) is missing: regenerate the scan."
-                )
+                raise AvosError(f"{path / folder / file_of(name)} (image {name}) is missing: regenerate the scan.")
 
 
 def _intrinsics(path: Path, first_image: str) -> Intrinsics:
@@ -313,9 +307,7 @@ def _intrinsics(path: Path, first_image: str) -> Intrinsics:
                 f"{file} line {line_no} is not a COLMAP camera 'id MODEL W H params...' "
                 f"(models: {', '.join(COLMAP_FOCAL_CENTRE)})."
             ) from None
-    raise AvosError(
-        f"{file} lists no camera: add a line 'id OPENCV W H fx fy cx cy k1 k2 p1 p2' or remove it."
-    )
+    raise AvosError(f"{file} lists no camera: add a line 'id OPENCV W H fx fy cx cy k1 k2 p1 p2' or remove it.")
 
 
 def _boxes(file: Path, annotations: dict, names: list[str], intrinsics: Intrinsics) -> list[np.ndarray]:
@@ -324,9 +316,7 @@ def _boxes(file: Path, annotations: dict, names: list[str], intrinsics: Intrinsi
         if not isinstance(raw, list) or not all(
             isinstance(box, list) and len(box) == 6 and all(type(v) is int for v in box) for box in raw
         ):
-            raise AvosError(
-                f"{file}: image {name} has malformed bounding_boxes {raw!r}: each must be 6 integers."
-            )
+            raise AvosError(f"{file}: image {name} has malformed bounding_boxes {raw!r}: each must be 6 integers.")
     # Check all boxes of the scan at once: one array, one vectorised test.
     flat = np.array([box for raw in raws for box in raw], dtype=np.int64).reshape(-1, 6)
     xmin, ymin, xmax, ymax, ids, difficulty = flat.T

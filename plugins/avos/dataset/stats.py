@@ -85,9 +85,6 @@ def by_difficulty(rows: list[dict], difficulty: dict[str, str]) -> dict[str, dic
         if mine:
             out[level] = {
                 "scans": len(mine),
-                **{
-                    k: float(np.mean([r[k] for r in mine]))
-                    for k in ("turn_360", "random_walk_125", "boxes_per_image")
-                },
+                **{k: float(np.mean([r[k] for r in mine])) for k in ("turn_360", "random_walk_125", "boxes_per_image")},
             }
     return out

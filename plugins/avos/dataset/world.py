@@ -46,9 +46,7 @@ class World:
     def scan(self, name: str) -> Scan:
         """The scan ``name`` (loaded and validated on first use, then kept)."""
         if name not in self.scan_names:
-            raise AvosError(
-                f"{self.root} has no scan {name!r}: it holds {', '.join(self.scan_names) or 'none'}."
-            )
+            raise AvosError(f"{self.root} has no scan {name!r}: it holds {', '.join(self.scan_names) or 'none'}.")
         if name not in self._scans:
             self._scans[name] = load_scan(self.root / name)
         return self._scans[name]
@@ -84,11 +82,7 @@ def open_world(root: str | os.PathLike) -> World:
         )
     instance_ids = _read_instance_map(id_map)
     scan_names = tuple(
-        sorted(
-            d.name
-            for d in root.iterdir()
-            if SCAN_FOLDER.fullmatch(d.name) and (d / "annotations.json").is_file()
-        )
+        sorted(d.name for d in root.iterdir() if SCAN_FOLDER.fullmatch(d.name) and (d / "annotations.json").is_file())
     )
     splits_file = root / "splits.json"
     splits = _read_splits(splits_file, scan_names) if splits_file.exists() else PAPER_SPLITS
@@ -107,8 +101,7 @@ def _read_instance_map(file: Path) -> dict[str, int]:
     wrong = [f"{n} {ids.get(n)}" for n, i in INSTANCE_IDS.items() if ids.get(n) != i]
     if wrong:
         raise AvosError(
-            f"{file} disagrees with AVD's instance ids (has {', '.join(wrong[:3])}...): "
-            "use AVD's instance_id_map.txt."
+            f"{file} disagrees with AVD's instance ids (has {', '.join(wrong[:3])}...): use AVD's instance_id_map.txt."
         )
     return ids
 
@@ -117,9 +110,7 @@ def _read_splits(file: Path, scan_names: tuple[str, ...]) -> dict[str, dict[str,
     try:
         splits = json.loads(file.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
-        raise AvosError(
-            f"{file} is malformed JSON ({exc.msg} at line {exc.lineno}): regenerate it."
-        ) from None
+        raise AvosError(f"{file} is malformed JSON ({exc.msg} at line {exc.lineno}): regenerate it.") from None
     if not isinstance(splits, dict) or sorted(splits) != sorted(SPLIT_NAMES):
         raise AvosError(f"{file} must be an object with exactly the keys {', '.join(SPLIT_NAMES)}.")
     for split, members in splits.items():
@@ -127,9 +118,7 @@ def _read_splits(file: Path, scan_names: tuple[str, ...]) -> dict[str, dict[str,
             raise AvosError(f"{file}: {split!r} must map scan names to simple|medium|hard.")
         for scan, difficulty in members.items():
             if difficulty not in DIFFICULTIES:
-                raise AvosError(
-                    f"{file}: {split}.{scan} has difficulty {difficulty!r}, not simple|medium|hard."
-                )
+                raise AvosError(f"{file}: {split}.{scan} has difficulty {difficulty!r}, not simple|medium|hard.")
             if scan not in scan_names:
                 raise AvosError(f"{file}: {split} names scan {scan!r}, which is not in {file.parent}.")
     return {split: dict(splits[split]) for split in SPLIT_NAMES}
@@ -143,8 +132,6 @@ def _products(folder: Path) -> dict[str, list[Path]]:
         if not instance.is_dir():
             continue
         if instance.name not in INSTANCE_IDS:
-            raise AvosError(
-                f"{instance} is not named after one of the 33 AVD instances: rename or remove it."
-            )
+            raise AvosError(f"{instance} is not named after one of the 33 AVD instances: rename or remove it.")
         products[instance.name] = sorted(instance.glob("*.png"))
     return products

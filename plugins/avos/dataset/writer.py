@@ -134,9 +134,7 @@ def image_structs_bytes(
         }
         structs[0, i] = tuple(record[field] for field in IMAGE_STRUCT_FIELDS)
     buffer = io.BytesIO()
-    scipy.io.savemat(
-        buffer, {"image_structs": structs, "scale": np.array([[float(scale)]])}, oned_as="column"
-    )
+    scipy.io.savemat(buffer, {"image_structs": structs, "scale": np.array([[float(scale)]])}, oned_as="column")
     return MAT_HEADER + buffer.getvalue()[len(MAT_HEADER) :]
 
 
@@ -167,9 +165,7 @@ def _check_inputs(image_names, moves, boxes, world_pos_mm, directions, intrinsic
     if len(set(image_names)) != n:
         raise ValueError("image_names must be unique")
     if moves.shape != (n, 6) or (moves < -1).any() or (moves >= n).any():
-        raise ValueError(
-            f"moves must be an int array [{n}, 6] of image indices or -1, got shape {moves.shape}"
-        )
+        raise ValueError(f"moves must be an int array [{n}, 6] of image indices or -1, got shape {moves.shape}")
     if len(boxes) != n or any(np.size(b) and (np.ndim(b) != 2 or np.shape(b)[1] != 6) for b in boxes):
         raise ValueError(f"boxes must be {n} int arrays [k, 6]")
     if world_pos_mm.shape != (n, 3) or directions.shape != (n, 3):

@@ -171,9 +171,7 @@ def label_texture(design: ProductDesign) -> np.ndarray:
     # the accent stripe is what tells look-alike group members apart
     img[band_top + band_h : band_top + band_h + S // 12] = design.accent
     logo_c = (int(rng.integers(S // 4, 3 * S // 4)), int(rng.integers(S // 8, band_top + band_h // 2)))
-    cv2.ellipse(
-        img, logo_c, (int(S * 0.22), int(S * 0.1)), 0, 0, 360, tuple(float(c) for c in design.second), -1
-    )
+    cv2.ellipse(img, logo_c, (int(S * 0.22), int(S * 0.1)), 0, 0, 360, tuple(float(c) for c in design.second), -1)
     cv2.ellipse(img, logo_c, (int(S * 0.22), int(S * 0.1)), 0, 0, 360, (0.98, 0.98, 0.98), 2)
     ink = (0.05, 0.05, 0.05) if np.mean(design.base) > 0.5 else (0.95, 0.95, 0.95)
     for row in range(band_top + band_h + S // 8, S - 6, 9):

@@ -209,9 +209,7 @@ def _occupied(rect: Rect, taken: list[Rect]) -> bool:
     return any(rect.overlaps(t) for t in taken)
 
 
-def _against_wall(
-    kind: str, room: Rect, rng: np.random.Generator, taken: list[Rect], style: int
-) -> Furniture | None:
+def _against_wall(kind: str, room: Rect, rng: np.random.Generator, taken: list[Rect], style: int) -> Furniture | None:
     wr, depth, height, tops = CATALOGUE[kind]
     width = rng.uniform(*wr)
     if kind == "bed":  # beds stand head to the wall
@@ -237,9 +235,7 @@ def _against_wall(
     return None
 
 
-def _centre_piece(
-    kind: str, room: Rect, rng: np.random.Generator, taken: list[Rect], style: int
-) -> Furniture | None:
+def _centre_piece(kind: str, room: Rect, rng: np.random.Generator, taken: list[Rect], style: int) -> Furniture | None:
     wr, dr, height = CENTRE_PIECES[kind]
     w, d = rng.uniform(*wr), rng.uniform(*dr)
     if rng.random() < 0.5:
@@ -251,15 +247,11 @@ def _centre_piece(
         z0 = rng.uniform(room.z0 + 0.8, room.z1 - 0.8 - d)
         rect = Rect(x0, z0, x0 + w, z0 + d)
         if not _occupied(rect.grow(0.6), taken):
-            return Furniture(
-                kind, rect, height, "+z", style, True, [Surface(rect.grow(-SURFACE_MARGIN), height)]
-            )
+            return Furniture(kind, rect, height, "+z", style, True, [Surface(rect.grow(-SURFACE_MARGIN), height)])
     return None
 
 
-def furnish(
-    apartment: Apartment, rng: np.random.Generator, keep: list[Furniture] | None = None
-) -> list[Furniture]:
+def furnish(apartment: Apartment, rng: np.random.Generator, keep: list[Furniture] | None = None) -> list[Furniture]:
     """Furniture for every room: along walls and one centre piece; ``keep`` pieces stay where they are."""
     furniture = list(keep or [])
     taken = [f.rect for f in furniture] + [d.grow(0.75) for d in apartment.doors]
@@ -327,10 +319,7 @@ def place_things(
                 if r.w <= 0 or r.d <= 0:
                     continue
                 x, z, h = rng.uniform(r.x0, r.x1), rng.uniform(r.z0, r.z1), s.height
-            if all(
-                abs(h - ph) > 0.2 or np.hypot(x - px, z - pz) > radius + pr + 0.02
-                for px, pz, ph, pr in placed
-            ):
+            if all(abs(h - ph) > 0.2 or np.hypot(x - px, z - pz) > radius + pr + 0.02 for px, pz, ph, pr in placed):
                 placed.append((x, z, h, radius))
                 return x, z, h
         return None
@@ -358,9 +347,7 @@ def decorate(apartment: Apartment, rng: np.random.Generator):
     for wall in apartment.walls:
         length = np.hypot(wall.x1 - wall.x0, wall.z1 - wall.z0)
         if length > 1.5 and rng.random() < 0.5:
-            pictures.append(
-                (wall, rng.uniform(0.5, length - 0.5), rng.uniform(1.3, 1.7), int(rng.integers(8)))
-            )
+            pictures.append((wall, rng.uniform(0.5, length - 0.5), rng.uniform(1.3, 1.7), int(rng.integers(8))))
     rugs = []
     for room in apartment.rooms:
         if rng.random() < 0.5:

@@ -25,9 +25,7 @@ def _clearance_at(clearance: np.ndarray, bounds: Rect, pts: np.ndarray) -> np.nd
     return clearance[iz, ix]
 
 
-def sample_positions(
-    clearance: np.ndarray, bounds: Rect, spacing: float, rng: np.random.Generator
-) -> np.ndarray:
+def sample_positions(clearance: np.ndarray, bounds: Rect, spacing: float, rng: np.random.Generator) -> np.ndarray:
     """Jittered-grid positions (x, z) with at least the robot's radius of free floor around them."""
     ox, oz = rng.uniform(0, spacing, 2)
     xs = np.arange(bounds.x0 + ox, bounds.x1, spacing)

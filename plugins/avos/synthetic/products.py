@@ -48,17 +48,13 @@ def product_images(
         for a in range(azimuths):
             az = 2 * np.pi * a / azimuths + np.pi / 2
             heading, pitch = az + np.pi, -np.radians(elevation)
-            forward = np.array(
-                [np.cos(heading) * np.cos(pitch), np.sin(pitch), np.sin(heading) * np.cos(pitch)]
-            )
+            forward = np.array([np.cos(heading) * np.cos(pitch), np.sin(pitch), np.sin(heading) * np.cos(pitch)])
             dist = extent / (2 * np.tan(np.radians(15)) * 0.75)
             cam = Camera.horizontal(size, size, 30.0, centre - forward * dist, heading, pitch)
             key = 1 if (a + e_i) % 2 else -1
             lights = Lights(
                 ambient=np.full(3, 0.55),
-                positions=np.array(
-                    [cam.c + np.array([key * dist, dist, 0.0]), cam.c + np.array([0, 0.2, 0])]
-                ),
+                positions=np.array([cam.c + np.array([key * dist, dist, 0.0]), cam.c + np.array([0, 0.2, 0])]),
                 colours=np.array([[0.55, 0.55, 0.55], [0.25, 0.25, 0.25]]),
                 falloff=10.0,
             )

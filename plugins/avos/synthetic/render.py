@@ -185,9 +185,7 @@ class Renderer:
                 poly = _clip_near(pc[f])
                 if len(poly) < 3:
                     continue
-                uv = np.stack(
-                    [poly[:, 0] / poly[:, 2] * cam.fx + cam.cx, poly[:, 1] / poly[:, 2] * cam.fy + cam.cy], 1
-                )
+                uv = np.stack([poly[:, 0] / poly[:, 2] * cam.fx + cam.cx, poly[:, 1] / poly[:, 2] * cam.fy + cam.cy], 1)
             x0, y0 = np.maximum(np.floor(uv.min(0)).astype(int), 0)
             x1, y1 = np.minimum(np.ceil(uv.max(0)).astype(int), (W, H))
             if x0 >= x1 or y0 >= y1:
@@ -218,9 +216,7 @@ class Renderer:
             beta = (uv_map[:, :3] @ cam.R.T).astype(np.float32)
             t = alpha[f] + z * (beta[f, 0] * xt[None, :] + beta[f, 1] * yt[:, None] + beta[f, 2])
             coords.append(np.floor(t * s).astype(np.int64) % s)
-        albedo = self._texels[self._tex_base[f] + coords[1] * s + coords[0]].astype(np.float32) * np.float32(
-            1 / 255
-        )
+        albedo = self._texels[self._tex_base[f] + coords[1] * s + coords[0]].astype(np.float32) * np.float32(1 / 255)
         # World position of each pixel for the point lights.
         ray = cam.R.T.astype(np.float32)  # columns: world directions of camera x, y, z
         px = cam.c[0] + z * (ray[0, 0] * xt[None, :] + ray[0, 1] * yt[:, None] + ray[0, 2])
@@ -232,9 +228,7 @@ class Renderer:
             dx, dy, dz = lp[0] - px, lp[1] - py, lp[2] - pz
             dist2 = dx * dx + dy * dy + dz * dz + np.float32(1e-6)
             inv = 1.0 / np.sqrt(dist2)
-            lambert = np.clip(
-                (normals[..., 0] * dx + normals[..., 1] * dy + normals[..., 2] * dz) * inv, 0, 1
-            )
+            lambert = np.clip((normals[..., 0] * dx + normals[..., 1] * dy + normals[..., 2] * dz) * inv, 0, 1)
             gain = lambert / (1.0 + dist2 * np.float32(1 / lights.falloff**2))
             light += gain[..., None] * lc.astype(np.float32)
         out = albedo * light

@@ -48,9 +48,7 @@ def _rngs(spec: ScanSpec) -> dict[str, np.random.Generator]:
     layout, look_, arr1, arr2 = (np.random.default_rng(s) for s in home.spawn(4))
     scan = np.random.SeedSequence([spec.seed, spec.home, spec.arrangement])
     lights, positions, noise = (np.random.default_rng(s) for s in scan.spawn(3))
-    return dict(
-        layout=layout, look=look_, arr1=arr1, arr2=arr2, lights=lights, positions=positions, noise=noise
-    )
+    return dict(layout=layout, look=look_, arr1=arr1, arr2=arr2, lights=lights, positions=positions, noise=noise)
 
 
 def scan_instances(rng: np.random.Generator) -> list[int]:

@@ -51,9 +51,7 @@ class _Materials:
         return self.products[instance]
 
 
-def add_product(
-    b: MeshBuilder, mats_product, instance: int, x: float, z: float, bottom: float, yaw: float
-) -> None:
+def add_product(b: MeshBuilder, mats_product, instance: int, x: float, z: float, bottom: float, yaw: float) -> None:
     """Add one product instance, standing at (x, bottom, z)."""
     design = look.product_design(instance)
     label, cap = mats_product(instance)
@@ -63,9 +61,7 @@ def add_product(
     elif design.shape == "bottle":  # body, shoulder and neck
         r, h, rt = s
         add_prism(b, (x, z), bottom, r, 0.62 * h, label, cap, yaw=yaw, instance=instance)
-        add_prism(
-            b, (x, z), bottom + 0.62 * h, r, 0.18 * h, cap, cap, top_radius=rt, yaw=yaw, instance=instance
-        )
+        add_prism(b, (x, z), bottom + 0.62 * h, r, 0.18 * h, cap, cap, top_radius=rt, yaw=yaw, instance=instance)
         add_prism(b, (x, z), bottom + 0.8 * h, rt, 0.2 * h, cap, cap, sides=6, yaw=yaw, instance=instance)
     elif design.shape == "cup":
         add_prism(b, (x, z), bottom, s[0], s[1], label, cap, top_radius=s[2], yaw=yaw, instance=instance)

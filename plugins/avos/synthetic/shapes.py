@@ -114,6 +114,4 @@ def add_prism(
     r = max(top_radius, 1e-3)
     for k in range(1, sides - 1, 2):  # the cap as a fan of convex quads
         idx = [0, k, k + 1, min(k + 2, sides - 1)]
-        b.add_quad(
-            top[idx], UP, cap_texture, top[0], np.array([2 * r, 0, 0]), np.array([0, 0, 2 * r]), instance
-        )
+        b.add_quad(top[idx], UP, cap_texture, top[0], np.array([2 * r, 0, 0]), np.array([0, 0, 2 * r]), instance)

@@ -85,7 +85,8 @@ def world_specs(preset: WorldPreset, seed: int) -> dict[str, dict[str, ScanSpec]
     arrangement = [spec(train[i].home, 2, train[i].difficulty) for i in preset.test_arrangement]
     first_new = FIRST_HOME + len(train)
     apartment = [spec(first_new + i, 1, d) for i, d in enumerate(preset.test_apartment)]
-    return {name: {s.name: s for s in specs} for name, specs in zip(SPLITS, (train, arrangement, apartment), strict=True)}
+    groups = zip(SPLITS, (train, arrangement, apartment), strict=True)
+    return {name: {s.name: s for s in specs} for name, specs in groups}
 
 
 def make_world(
