@@ -126,6 +126,10 @@ def bench_features(
     for stage in (*STAGES, "total"):
         table.add_row(stage, *(f"{m['per_image'][stage] * 1000:.1f}" for m in figures["methods"].values()))
     table.add_row("crops / image", *(f"{m['crops_per_image']:.1f}" for m in figures["methods"].values()))
+    table.add_row(
+        "recall IoU>0.5",
+        *(f"{m['recall_iou_0.5']:.3f}" if "recall_iou_0.5" in m else "1" for m in figures["methods"].values()),
+    )
     console.print(table)
     projection = Table(title=f"Projected cache-features wall time on {cores} cores")
     projection.add_column("world")

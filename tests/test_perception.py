@@ -339,3 +339,14 @@ def test_classifier_scores_every_proposal(world_dir, classifier_file):
     assert scores.shape == (len(boxes), NUM_INSTANCES)
     assert classifier.score(rgb, np.zeros((0, 4))).shape == (0, NUM_INSTANCES)
     assert isinstance(classifier, InstanceClassifier) and isinstance(classifier.net, InstanceNet)
+
+
+def test_bench_features_times_every_stage(world_dir, classifier_file):
+    from avos.perception.bench import bench_features, projected_seconds
+
+    figures = bench_features(str(world_dir), str(classifier_file), images_per_scan=2)
+    assert figures["images"] == 6
+    for method, result in figures["methods"].items():
+        assert result["per_image"]["total"] > 0 and result["per_image"]["view_embedding"] > 0
+        assert ("recall_iou_0.5" in result) == (method != "gt")
+    assert projected_seconds(0.1, [100, 10, 10], 2, 1.0) == 11.0  # the largest scan bounds the time

@@ -11,7 +11,7 @@ from avos.perception.cache import single_thread
 from avos.perception.classifier import load_classifier
 from avos.perception.embedding import load_embedding_model
 from avos.perception.features import STAGES, scan_features
-from avos.perception.proposals import make_proposer
+from avos.perception.proposals import make_proposer, proposal_recall
 
 
 def bench_features(
@@ -25,7 +25,8 @@ def bench_features(
 
     One thread, as each ``cache-features`` worker runs. Stage times are CPU seconds (robust to other load on
     the machine); ``wall_per_image`` is the elapsed time. Returns ``{"images": n, "load_seconds": s,
-    "methods": {method: {"per_image": {stage: s, "total": s}, "wall_per_image": s, "crops_per_image": k}}}``.
+    "methods": {method: {"per_image": {stage: s, "total": s}, "wall_per_image": s, "crops_per_image": k,
+    "recall_iou_0.5": r}}}`` (recall for proposal methods other than ``gt``, on the same images).
     """
     single_thread()
     start = time.perf_counter()
@@ -52,6 +53,11 @@ def bench_features(
         per_image = {stage: timings.get(stage, 0.0) / n for stage in STAGES}
         per_image["total"] = sum(per_image.values())
         results[method] = {"per_image": per_image, "wall_per_image": wall, "crops_per_image": crops / n}
+        if method != "gt":  # share of GT boxes with a proposal of IoU > 0.5 (the paper's RPN: 15%)
+            proposals = [propose(s.image_names[i], s.rgb(i), s.boxes[i]) for s, idx in samples for i in idx]
+            results[method]["recall_iou_0.5"] = proposal_recall(
+                proposals, [s.boxes[i] for s, idx in samples for i in idx]
+            )
     return {"images": n, "load_seconds": load_seconds, "methods": results}
 
 
