@@ -11,6 +11,7 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.table import Table
 
 console = Console(stderr=True)
 
@@ -27,3 +28,11 @@ def progress() -> Progress:
         console=console,
         transient=False,
     )
+
+
+def number_table(title: str, columns: tuple[str, ...]) -> Table:
+    """A rich table of right-aligned columns (numbers line up), in the style of every avos command."""
+    table = Table(title=title)
+    for column in columns:
+        table.add_column(column, justify="right")
+    return table

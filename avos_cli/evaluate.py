@@ -14,9 +14,8 @@ from avos.evaluation import make_tasks, read_tasks, write_tasks
 from avos.evaluation.runner import MethodFactory
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.subtasks import KINDS, evaluate_subtask
-from rich.table import Table
 
-from avos_cli.console import console, progress
+from avos_cli.console import console, number_table, progress
 
 TASK_KINDS = {"search": (100, False), "approach": (50, True)}  # starts per pair, target in view (SPEC §5)
 TEST_SPLITS = ("test_arrangement", "test_apartment")
@@ -71,9 +70,8 @@ def eval_command(
         repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
         factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)),
     )  # fmt: skip
-    table = Table(title=f"search, {summary['proposals']} proposals")
-    for col in ("method", "group", "episodes", "success", "95% CI", "length", "SPL"):
-        table.add_column(col, justify="right")
+    columns = ("method", "group", "episodes", "success", "95% CI", "length", "SPL")
+    table = number_table(f"search, {summary['proposals']} proposals", columns)
     for name, result in summary["methods"].items():
         groups = [("all", result["all"])]
         for scenario, s in result["by"].items():
@@ -109,9 +107,9 @@ def eval_subtasks_command(
         seed=seed, repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
         factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), scenario=scenario,
     )  # fmt: skip
-    table = Table(title=f"{kind}, {summary['proposals']} proposals")
-    for col in ("method", "group", "episodes", "value", "95% CI"):
-        table.add_column(col, justify="right")
+    table = number_table(
+        f"{kind}, {summary['proposals']} proposals", ("method", "group", "episodes", "value", "95% CI")
+    )
     for name, result in summary["methods"].items():
         for group, r in result.items():
             if kind == "approaching":

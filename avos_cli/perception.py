@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from avos_cli.console import console, progress
+from avos_cli.console import console, number_table, progress
 
 
 def train_classifier(
@@ -45,9 +45,8 @@ def train_classifier(
     test_scans = opened.split("test_arrangement") + opened.split("test_apartment")
     accuracy = gt_crop_accuracy(classifier, opened, test_scans, eval_images or None)
     write_json_atomic(Path(f"{out}.eval.json"), {"test_scans": test_scans, "accuracy": accuracy})
-    table = Table(title=f"Top-1 on ground-truth crops of {', '.join(test_scans)} (chance {1 / 33:.3f})")
-    for column in ("difficulty", "boxes", "top-1", "group top-1"):
-        table.add_column(column, justify="right")
+    title = f"Top-1 on ground-truth crops of {', '.join(test_scans)} (chance {1 / 33:.3f})"
+    table = number_table(title, ("difficulty", "boxes", "top-1", "group top-1"))
     for key, row in accuracy.items():
         table.add_row(key, str(row["n"]), f"{row['top1']:.3f}", f"{row['group_top1']:.3f}")
     console.print(table)

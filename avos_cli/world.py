@@ -17,9 +17,8 @@ from avos.fileio import write_bytes_atomic, write_json_atomic
 from avos.report.sheets import contact_sheet
 from avos.report.topdown import draw_topdown
 from avos.synthetic.world import PRESETS, make_world, world_specs
-from rich.table import Table
 
-from avos_cli.console import console, progress
+from avos_cli.console import console, number_table, progress
 
 
 def make_world_command(
@@ -69,17 +68,16 @@ def world_stats_command(
     write_json_atomic(out / "stats.json", {"scans": rows, "by_difficulty": summary})
     ok, png = cv2.imencode(".png", contact_sheet(w, seed=seed)[..., ::-1])
     write_bytes_atomic(out / "contact_sheet.png", png.tobytes())
-    table = Table(title="scans")
-    for col in ("scan", "difficulty", "images", "positions", "boxes/img", "no box", "360° turn", "walk 125"):
-        table.add_column(col, justify="right")
+    table = number_table(
+        "scans", ("scan", "difficulty", "images", "positions", "boxes/img", "no box", "360° turn", "walk 125")
+    )
     for r in rows:
         table.add_row(r["scan"], difficulty[r["scan"]], str(r["images"]), str(r["positions"]),
                       f"{r['boxes_per_image']:.2f}", f"{r['share_without_box']:.2f}", f"{r['turn_360']:.2f}",
                       f"{r['random_walk_125']:.2f}")  # fmt: skip
     console.print(table)
-    table = Table(title="calibration by difficulty (SPEC §6 targets: turn .90/.89/.56, walk .99/.99/.80)")
-    for col in ("difficulty", "scans", "360° turn", "walk 125"):
-        table.add_column(col, justify="right")
+    title = "calibration by difficulty (SPEC §6 targets: turn .90/.89/.56, walk .99/.99/.80)"
+    table = number_table(title, ("difficulty", "scans", "360° turn", "walk 125"))
     for level, r in summary.items():
         table.add_row(level, str(r["scans"]), f"{r['turn_360']:.3f}", f"{r['random_walk_125']:.3f}")
     console.print(table)
