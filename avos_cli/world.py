@@ -15,7 +15,7 @@ from avos.dataset import open_world
 from avos.dataset.stats import by_difficulty, scan_stats
 from avos.fileio import write_bytes_atomic, write_json_atomic
 from avos.report.sheets import contact_sheet
-from avos.report.topdown import draw_topdown
+from avos.report.topdown import draw_topdown, read_layout
 from avos.synthetic.world import PRESETS, make_world, world_specs
 
 from avos_cli.console import console, number_table, progress
@@ -61,7 +61,8 @@ def world_stats_command(
         for name in w.scan_names:
             scan = w.scan(name)
             rows.append(scan_stats(scan, tasks, seed))
-            ok, png = cv2.imencode(".png", draw_topdown(scan)[..., ::-1])
+            topdown = draw_topdown(scan.positions[:, [0, 2]] / 1000.0, scan.headings, read_layout(scan.path))
+            ok, png = cv2.imencode(".png", topdown[..., ::-1])
             write_bytes_atomic(out / f"map_{name}.png", png.tobytes())
             bar.update(task, advance=1, status=name)
     summary = by_difficulty(rows, difficulty)

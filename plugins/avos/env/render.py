@@ -18,6 +18,7 @@ from avos import AvosError
 from avos.dataset import open_world
 from avos.dataset.instances import INSTANCE_NAMES
 from avos.env.tables import SearchTables
+from avos.report.topdown import draw_topdown, read_layout
 
 IMAGE_SIZE = (640, 360)  # width, height of the camera panel
 MAP_SIZE = (320, 360)
@@ -71,7 +72,7 @@ class Renderer:
         lines
             Text to print beside the product image.
         """
-        top = np.hstack([self._camera(image, row, declared), self._map(image, visited)])
+        top = np.hstack([self._camera(image, row, declared), self._map(image, row, visited)])
         bottom = np.full((STRIP_HEIGHT, top.shape[1], 3), DARK, np.uint8)
         bottom[10 : 10 + PRODUCT_SIZE, 10 : 10 + PRODUCT_SIZE] = self._product(row)
         for k, text in enumerate(lines):
@@ -120,36 +121,24 @@ class Renderer:
             self._world_error = str(exc)
             return None
 
-    def _map(self, image: int, visited: list[int]) -> np.ndarray:
+    def _map(self, image: int, row: int, visited: list[int]) -> np.ndarray:
         t = self.tables
         scan = int(t.scan_of[image])
         lo, hi = int(t.offsets[scan]), int(t.offsets[scan + 1])
-        panel = np.full((MAP_SIZE[1], MAP_SIZE[0], 3), WHITE, np.uint8)
-        points = t.positions[lo:hi]
-        finite = np.isfinite(points).all(axis=1)
-        if not finite[image - lo]:
+        if not np.isfinite(t.positions[image]).all():
+            panel = np.full((MAP_SIZE[1], MAP_SIZE[0], 3), WHITE, np.uint8)
             _centred_text(panel, "no camera pose", DARK)
             return panel
-        low, high = points[finite].min(axis=0), points[finite].max(axis=0)
-        span = max(float((high - low).max()), 1e-6)
-        margin = 25
-        size = min(MAP_SIZE) - 2 * margin
-
-        def pixel(xz: np.ndarray) -> tuple[int, int]:  # x to the right, z up
-            u = margin + (xz[0] - low[0]) / span * size
-            v = MAP_SIZE[1] - margin - (xz[1] - low[1]) / span * size
-            return int(round(u)), int(round(v))
-
-        for point in np.unique(points[finite], axis=0):
-            cv2.circle(panel, pixel(point), 3, GREY, -1)
-        path = [pixel(t.positions[i]) for i in visited if np.isfinite(t.positions[i]).all()]
-        for a, b in zip(path, path[1:], strict=False):
-            cv2.line(panel, a, b, BLUE, 2)
-        here = t.positions[image]
-        heading = float(t.headings[image])
-        tip = here + 0.08 * span * np.array([np.cos(heading), np.sin(heading)])
-        cv2.circle(panel, pixel(here), 6, RED, -1)
-        cv2.arrowedLine(panel, pixel(here), pixel(tip), RED, 2, tipLength=0.4)
+        world = self.world()
+        layout = read_layout(world.root / t.scans[scan]) if world is not None else None
+        local = [i - lo for i in visited]
+        drawn = draw_topdown(t.positions[lo:hi], t.headings[lo:hi], layout, image - lo, row + 1, local)
+        # fit the map into the panel, keeping its aspect
+        scale = min(MAP_SIZE[0] / drawn.shape[1], MAP_SIZE[1] / drawn.shape[0])
+        size = (max(int(drawn.shape[1] * scale), 1), max(int(drawn.shape[0] * scale), 1))
+        panel = np.full((MAP_SIZE[1], MAP_SIZE[0], 3), WHITE, np.uint8)
+        y, x = (MAP_SIZE[1] - size[1]) // 2, (MAP_SIZE[0] - size[0]) // 2
+        panel[y : y + size[1], x : x + size[0]] = cv2.resize(drawn, size, interpolation=cv2.INTER_AREA)
         return panel
 
     def _product(self, row: int) -> np.ndarray:

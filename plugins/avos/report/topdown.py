@@ -8,26 +8,34 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from avos.dataset import Scan
-
 PIXELS_PER_METRE = 60
 MARGIN = 0.4  # metres
 
 
-def _layout(scan: Scan) -> dict | None:
-    path = Path(scan.path) / "synthetic_layout.json"
+def read_layout(scan_dir: str | Path) -> dict | None:
+    """A synthetic scan's ``synthetic_layout.json`` (walls, furniture, objects), or None for other scans."""
+    path = Path(scan_dir) / "synthetic_layout.json"
     return json.loads(path.read_text()) if path.is_file() else None
 
 
 def draw_topdown(
-    scan: Scan, pose: int | None = None, target: int | None = None, path: list[int] | None = None
+    xz: np.ndarray,
+    headings: np.ndarray,
+    layout: dict | None = None,
+    pose: int | None = None,
+    target: int | None = None,
+    path: list[int] | None = None,
 ) -> np.ndarray:
-    """An RGB map of the scan, x to the right and z down.
+    """An RGB map of a scan, x to the right and z down.
 
     Parameters
     ----------
-    scan
-        The scan; a synthetic one's ``synthetic_layout.json`` adds walls, furniture and objects.
+    xz
+        [N, 2] camera positions on the floor in metres, per image (NaN where unknown).
+    headings
+        [N] headings in radians.
+    layout
+        A synthetic scan's layout (:func:`read_layout`): adds walls, furniture, clutter and objects.
     pose
         An image index to mark with the camera's position and heading.
     target
@@ -35,8 +43,6 @@ def draw_topdown(
     path
         Image indices of a trajectory, drawn as a line.
     """
-    layout = _layout(scan)
-    xz = scan.positions[:, [0, 2]] / 1000.0
     ok = np.isfinite(xz).all(1)
     if layout:
         b = layout["apartment"]["bounds"]
@@ -77,7 +83,7 @@ def draw_topdown(
             cv2.circle(img, px(o["x"], o["z"]), 6 if big else 3, (220, 30, 30) if big else (200, 120, 20), -1)
     if pose is not None and ok[pose]:
         x, z = xz[pose]
-        h = scan.headings[pose]
+        h = headings[pose]
         tip = px(x + 0.35 * np.cos(h), z + 0.35 * np.sin(h))
         cv2.circle(img, px(x, z), 6, (20, 20, 200), -1)
         cv2.arrowedLine(img, px(x, z), tip, (20, 20, 200), 2, tipLength=0.4)
