@@ -203,30 +203,11 @@ def save_checkpoint(model: DRQN, run: Path) -> None:
 
 
 def _make_model(cfg: TrainConfig, env, run: Path, seed: int) -> DRQN:
-    d = cfg.drqn
+    # DRQNSettings' fields are DRQN's own argument names.
     return DRQN(
         "MultiInputLstmPolicy",
         env,
-        learning_rate=d.learning_rate,
-        buffer_size=d.buffer_size,
-        min_episodes=d.min_episodes,
-        batch_size=d.batch_size,
-        sampler=d.sampler,
-        max_len=d.max_len,
-        burn_in=d.burn_in,
-        success_fraction=d.success_fraction,
-        tau=d.tau,
-        gamma=d.gamma,
-        train_freq=d.train_freq,
-        gradient_steps=d.gradient_steps,
-        target_update_interval=d.target_update_interval,
-        n_steps=d.n_steps,
-        double_q=d.double_q,
-        loss=d.loss,
-        max_grad_norm=d.max_grad_norm,
-        exploration_initial_eps=d.exploration_initial_eps,
-        exploration_final_eps=d.exploration_final_eps,
-        exploration_steps=d.exploration_steps,
+        **cfg.drqn.model_dump(),
         policy_kwargs=policy_kwargs(cfg.net),
         tensorboard_log=str(run / "tb"),
         seed=seed,
