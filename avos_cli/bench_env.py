@@ -1,4 +1,5 @@
-"""`avos bench env`: steps per second of SearchEnv and SearchVecEnv on a synthetic in-memory store."""
+"""`avos bench env`: steps per second of SearchEnv and SearchVecEnv (full and index observations) on a synthetic
+in-memory store."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from avos_cli.console import console
 def bench_env(
     episodes: str = typer.Option("1,64,1024", help="Comma-separated episode counts for the batched env."),
     dtypes: str = typer.Option("float32,float16", help="Comma-separated embedding observation dtypes."),
+    index: bool = typer.Option(True, help="Also time the batched env with index observations (table rows)."),
     repeats: int = typer.Option(5, min=1, help="Timed repeats per case; the median is reported."),
     steps: int = typer.Option(20000, min=1, help="Episode-steps per repeat (at least 100 batched steps)."),
     scans: int = typer.Option(17, min=1, help="Scans in the synthetic store."),
@@ -40,26 +42,29 @@ def bench_env(
         f"store: {len(tables.scans)} scans, {tables.num_images} images, D = {tables.embedding_dim} float16, "
         f"{len(tables.crops) - 1} crops; {repeats} repeats, uniform random actions over 7"
     )
-    table = Table("environment", "embeddings", "episodes", "median steps/s", "per CPU-second", "all repeats")
+    table = Table("environment", "observation", "episodes", "median steps/s", "per CPU-second", "all repeats")
+    cases = []
     for dtype in kinds:
         config = EnvConfig(embedding_dtype=dtype)
-        cases = [("SearchEnv", 1, bench_search_env(tables, steps, repeats, config))]
+        cases.append(("SearchEnv", dtype, 1, bench_search_env(tables, steps, repeats, config)))
         for n in sizes:
-            cases.append(("SearchVecEnv", n, bench_vec_env(tables, n, max(steps // n, 100), repeats, config)))
+            cases.append(("SearchVecEnv", dtype, n, bench_vec_env(tables, n, max(steps // n, 100), repeats, config)))
         if sizes:
             n = max(sizes)
-            cases.append(("memory-copy ceiling", n, bench_copy_floor(n, dim, max(steps // n, 100), repeats, config)))
-        for name, n, rate in cases:
-            row = [
-                f"{rate.median:,.0f}",
-                f"{rate.cpu_median:,.0f}",
-                " ".join(f"{r:,.0f}" for r in rate.repeats),
-            ]
-            table.add_row(name, dtype, str(n), *row)
+            floor = bench_copy_floor(n, dim, max(steps // n, 100), repeats, config)
+            cases.append(("memory-copy ceiling", dtype, n, floor))
+    if index:
+        for n in sizes:
+            rate = bench_vec_env(tables, n, max(steps // n, 100), repeats, EnvConfig(), observation="index")
+            cases.append(("SearchVecEnv", "index", n, rate))
+    for name, observation, n, rate in cases:
+        row = [f"{rate.median:,.0f}", f"{rate.cpu_median:,.0f}", " ".join(f"{r:,.0f}" for r in rate.repeats)]
+        table.add_row(name, observation, str(n), *row)
     console.print(table)
     console.print(
-        "memory-copy ceiling: steps/s if a step did nothing but copy that many observations of this size; "
-        "no env returning such arrays can be faster on this machine."
+        "observation: the embeddings' dtype, or index (rows into the embedding tables, gathered by the network). "
+        "memory-copy ceiling: steps/s if a step did nothing but copy that many full observations; no env "
+        "returning such arrays can be faster on this machine."
     )
 
 

@@ -12,4 +12,6 @@ def test_bench_env_prints_every_case():
     for dtype in ("float32", "float16"):
         rows = [line for line in result.output.splitlines() if line.startswith("│ Search") and dtype in line]
         assert len(rows) == 3  # SearchEnv, then the batched env at 1 and 8 episodes
+    index = [line.split("│")[3].strip() for line in result.output.splitlines() if "│ index" in line]
+    assert index == ["1", "8"]  # the batched env with index observations
     assert "machine:" in result.output

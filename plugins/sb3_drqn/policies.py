@@ -14,6 +14,12 @@ split 1024/1024 into the two streams" is the same function as ``post_lstm=[], va
 
 With ``action_mask_key`` set, ``obs[action_mask_key]`` (1 = allowed) sets the Q-value of every forbidden
 action to −inf: greedy actions, random ε actions and the max in the TD target never pick a forbidden action.
+
+With ``lookup_tables={key: "rows.npy"}``, ``obs[key]`` is a row number (a Box of shape (1,)) into that file's
+2-d array, and the key's branch gets the row itself: an env can emit indices into large embedding tables
+instead of copying the embeddings every step. The tables are memory-mapped, held as non-trainable buffers
+(moved to the policy's device, shared by the online and target networks) and never saved with the model: a
+saved model keeps only the paths, in its ``policy_kwargs``, and reads the files again when loaded.
 """
 
 from __future__ import annotations
@@ -86,6 +92,37 @@ def _mlp(in_dim: int, sizes: list[int], activation_fn: type[nn.Module]) -> tuple
     return nn.Sequential(*layers), in_dim
 
 
+class LookupTables(nn.Module):
+    """Non-trainable row tables, one per observation key, memory-mapped from ``.npy`` files (not saved).
+
+    Parameters
+    ----------
+    paths
+        Observation key → path of a ``.npy`` file holding a 2-d array (rows × width) of a float dtype.
+    """
+
+    def __init__(self, paths: dict[str, str]):
+        super().__init__()
+        self.paths = {key: str(path) for key, path in paths.items()}
+        for key, path in self.paths.items():
+            try:
+                rows = np.load(path, mmap_mode="c")  # copy-on-write: a writable view torch accepts, paged lazily
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"lookup_tables[{key!r}]: cannot read {path} as a .npy array ({exc}).") from None
+            if rows.ndim != 2 or not np.issubdtype(rows.dtype, np.floating):
+                raise ValueError(f"lookup_tables[{key!r}]: {path} holds {rows.dtype} {rows.shape}, not 2-d floats.")
+            self.register_buffer(key, th.from_numpy(rows), persistent=False)
+
+    def table(self, key: str) -> th.Tensor:
+        return self.get_buffer(key)
+
+    def gather(self, key: str, index: th.Tensor) -> th.Tensor:
+        """Float32 rows ``(*index.shape[:-1], width)`` of the table of ``key`` at ``index`` (last dim 1)."""
+        table = self.table(key)
+        rows = th.index_select(table, 0, index.reshape(-1).to(device=table.device, dtype=th.long))
+        return rows.float().reshape(*index.shape[:-1], table.shape[1])
+
+
 def _per_key(name: str, value: Any, keys: list[str], default: Any) -> dict[str, Any]:
     """Expand a setting given once for all keys, or per key, into a dict over ``keys``."""
     if not isinstance(value, dict):
@@ -119,6 +156,8 @@ class RecurrentDuelingQNetwork(nn.Module):
         kept inputs are scaled by 1/(1 − p) as in ordinary dropout.
     normalize_images
         Divide image observations by 255.
+    lookup
+        Tables whose keys' observations are row numbers; the branch of such a key gets the row.
     """
 
     def __init__(
@@ -132,6 +171,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         input_noise: float | dict[str, float] | None = None,
         input_dropout: float | dict[str, float] | None = None,
         normalize_images: bool = True,
+        lookup: LookupTables | None = None,
     ):
         super().__init__()
         check_observation_space(observation_space)
@@ -157,6 +197,12 @@ class RecurrentDuelingQNetwork(nn.Module):
         self.input_keys = [key for key in subspaces if key not in (action_mask_key, advantage_extra_key)]
         if not self.input_keys:
             raise ValueError(f"The observation space {observation_space} leaves no key to feed the network.")
+        self.lookup = lookup
+        self.lookup_keys = list(lookup.paths) if lookup is not None else []
+        input_dims = {key: get_flattened_obs_dim(subspaces[key]) for key in self.input_keys}
+        for key in self.lookup_keys:
+            _check_lookup_key(key, subspaces, self.input_keys, lookup.table(key))
+            input_dims[key] = lookup.table(key).shape[1]
 
         branch_sizes = _per_key("net_arch['branches']", arch["branches"], self.input_keys, [])
         self.noise_sigma = _per_key("input_noise", input_noise, self.input_keys, 0.0)
@@ -164,9 +210,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         self.branches = nn.ModuleDict()
         merged_dim = 0
         for key in self.input_keys:
-            self.branches[key], out_dim = _mlp(
-                get_flattened_obs_dim(subspaces[key]), list(branch_sizes[key]), activation_fn
-            )
+            self.branches[key], out_dim = _mlp(input_dims[key], list(branch_sizes[key]), activation_fn)
             merged_dim += out_dim
         self.pre_lstm, lstm_in = _mlp(merged_dim, list(arch["pre_lstm"]), activation_fn)
         self.lstm = nn.LSTM(lstm_in, int(arch["lstm_hidden"]), num_layers=int(arch["lstm_layers"]))
@@ -183,11 +227,14 @@ class RecurrentDuelingQNetwork(nn.Module):
         return self.lstm.num_layers, self.lstm.hidden_size
 
     def _flat_inputs(self, obs: dict[str, th.Tensor], lead: tuple[int, ...]) -> dict[str, th.Tensor]:
-        """Preprocess (one-hot, image scaling) each key and flatten it to ``(*lead, dim)``."""
+        """Preprocess (one-hot, image scaling, table lookup) each key and flatten it to ``(*lead, dim)``."""
         n = int(np.prod(lead))
         space = self.observation_space
         parts = {}
         for key, value in obs.items():
+            if key in self.lookup_keys:
+                parts[key] = self.lookup.gather(key, value.reshape(*lead, 1))
+                continue
             sub = space[key] if isinstance(space, spaces.Dict) else space
             value = value.reshape(n, *value.shape[len(lead) :])
             parts[key] = preprocess_obs(value, sub, self.normalize_images).reshape(*lead, -1).float()
@@ -247,6 +294,20 @@ class RecurrentDuelingQNetwork(nn.Module):
         return obs[self.action_mask_key] > 0.5
 
 
+def _check_lookup_key(key: str, subspaces: dict, input_keys: list[str], table: th.Tensor) -> None:
+    """Refuse a lookup table whose key is no network input, is no (1,) Box, or has too few rows."""
+    if key not in input_keys:
+        raise ValueError(f"lookup_tables names {key!r}, which is not a network input {input_keys}.")
+    space = subspaces[key]
+    if not isinstance(space, spaces.Box) or space.shape != (1,):
+        raise ValueError(f"lookup_tables[{key!r}]: the observation must be a Box of shape (1,) (a row), not {space}.")
+    if space.low.min() < 0 or space.high.max() >= table.shape[0]:
+        raise ValueError(
+            f"lookup_tables[{key!r}]: the observation's rows {space.low.min():g}..{space.high.max():g} do not "
+            f"fit the table's {table.shape[0]} rows; give the table that this env's indices point into."
+        )
+
+
 class RecurrentDuelingQPolicy(BasePolicy):
     """SB3 policy holding the online ``q_net`` and the ``q_net_target`` of :class:`DRQN`.
 
@@ -260,6 +321,9 @@ class RecurrentDuelingQPolicy(BasePolicy):
         See :class:`RecurrentDuelingQNetwork`.
     normalize_images
         Divide image observations by 255.
+    lookup_tables
+        Observation key → ``.npy`` file of rows: that key's observation is a row number (see the module
+        docstring). Only the paths are saved with the model.
     optimizer_class, optimizer_kwargs
         Optimizer (Adam by default) and its extra arguments.
     """
@@ -276,6 +340,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         input_noise: float | dict[str, float] | None = None,
         input_dropout: float | dict[str, float] | None = None,
         normalize_images: bool = True,
+        lookup_tables: dict[str, str] | None = None,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ):
@@ -297,8 +362,12 @@ class RecurrentDuelingQPolicy(BasePolicy):
             input_dropout=input_dropout,
             normalize_images=normalize_images,
         )
-        self.q_net = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs)
-        self.q_net_target = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs)
+        self.lookup_tables = dict(lookup_tables) if lookup_tables else None
+        lookup = LookupTables(self.lookup_tables) if self.lookup_tables else None  # one copy for both networks
+        self.q_net = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup)
+        self.q_net_target = RecurrentDuelingQNetwork(
+            observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup
+        )
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.eval()  # set_training_mode() never switches it: no noise or dropout in targets
         self.optimizer = self.optimizer_class(self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
@@ -311,7 +380,12 @@ class RecurrentDuelingQPolicy(BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(self.net_kwargs, optimizer_class=self.optimizer_class, optimizer_kwargs=self.optimizer_kwargs)
+        data.update(
+            self.net_kwargs,
+            lookup_tables=self.lookup_tables,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+        )
         return data
 
     def set_training_mode(self, mode: bool) -> None:

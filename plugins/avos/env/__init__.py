@@ -3,6 +3,7 @@
 
 import gymnasium
 
+from avos.env.lookup import LookupTables, expand_observation
 from avos.env.rules import ACTION_NAMES, NUM_ACTIONS, EnvConfig, Rewards
 from avos.env.search_env import SearchEnv
 from avos.env.tables import SearchTables, load_tables
@@ -18,10 +19,12 @@ __all__ = [
     "ENV_ID",
     "NUM_ACTIONS",
     "EnvConfig",
+    "LookupTables",
     "Rewards",
     "SearchEnv",
     "SearchTables",
     "SearchVecEnv",
     "Task",
+    "expand_observation",
     "load_tables",
 ]

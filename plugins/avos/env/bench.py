@@ -60,10 +60,19 @@ def bench_search_env(tables: SearchTables, steps: int, repeats: int, config: Env
 
 
 def bench_vec_env(
-    tables: SearchTables, n_envs: int, steps: int, repeats: int, config: EnvConfig, seed: int = 0
+    tables: SearchTables,
+    n_envs: int,
+    steps: int,
+    repeats: int,
+    config: EnvConfig,
+    seed: int = 0,
+    observation: str = "full",
 ) -> Rate:
-    """Episode-steps/s of a :class:`SearchVecEnv` of ``n_envs`` slots under uniform random actions."""
-    venv = SearchVecEnv(tables, n_envs, config=config, seed=seed)
+    """Episode-steps/s of a :class:`SearchVecEnv` of ``n_envs`` slots under uniform random actions.
+
+    ``observation`` is the env's: ``"full"`` (embeddings) or ``"index"`` (embedding table rows).
+    """
+    venv = SearchVecEnv(tables, n_envs, config=config, seed=seed, observation=observation)
     venv.reset()
     actions = np.random.default_rng(seed).integers(0, NUM_ACTIONS, (steps, n_envs))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import operator
 from collections.abc import Sequence
+from typing import Literal
 
 import gymnasium as gym
 import numpy as np
@@ -11,19 +12,31 @@ from gymnasium import spaces
 
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
+from avos.env.lookup import LookupTables, lookup_tables
 from avos.env.rules import ACTION_NAMES, DECLARE, NUM_ACTIONS, EnvConfig, reward_code, reward_table
 from avos.env.tables import SearchTables, load_tables, open_for_env
 from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks, task_scans
 
 
-def observation_space(embedding_dim: int, embedding_dtype: str = "float32") -> spaces.Dict:
-    """The observation space for embeddings of width ``embedding_dim`` (see :class:`SearchEnv`)."""
+def observation_space(
+    embedding_dim: int, embedding_dtype: str = "float32", index_rows: tuple[int, int] | None = None
+) -> spaces.Dict:
+    """The observation space for embeddings of width ``embedding_dim`` (see :class:`SearchEnv`).
+
+    With ``index_rows`` (the row counts of the view and crop tables), ``view`` and ``crop`` are int64 [1] row
+    numbers into those tables instead (index observations, :mod:`avos.env.lookup`).
+    """
     limit = float(np.finfo(np.float16).max)  # embeddings are stored as float16
+    if index_rows is None:
+        view = spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype)
+        crop = spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype)
+    else:
+        view, crop = (spaces.Box(0, rows - 1, (1,), np.int64) for rows in index_rows)
     return spaces.Dict(
         {
             "objects": spaces.Box(-1.0, 1.0, (NUM_INSTANCES, 5), np.float32),
-            "view": spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype),
-            "crop": spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype),
+            "view": view,
+            "crop": crop,
             "allowed": spaces.Box(0.0, 1.0, (NUM_ACTIONS,), np.float32),
         }
     )
@@ -100,6 +113,9 @@ class SearchEnv(gym.Env):
         Budget, reward constants and the store settings expected.
     render_mode
         ``None`` or ``"rgb_array"`` (see :mod:`avos.env.render`).
+    observation
+        ``"full"``, or ``"index"``: ``view`` and ``crop`` are int64 [1] rows of the embedding tables
+        ``self.lookup`` (:mod:`avos.env.lookup`), as in :class:`~avos.env.SearchVecEnv`.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -112,9 +128,12 @@ class SearchEnv(gym.Env):
         objects: Sequence[str] = TRAINING_OBJECTS,
         config: EnvConfig | None = None,
         render_mode: str | None = None,
+        observation: Literal["full", "index"] = "full",
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r} is not supported; use None or 'rgb_array'.")
+        if observation not in ("full", "index"):
+            raise ValueError(f"observation must be 'full' or 'index', not {observation!r}.")
         self.config = config or EnvConfig()
         self.render_mode = render_mode
         self.tasks = list(tasks) if tasks is not None else None
@@ -125,7 +144,9 @@ class SearchEnv(gym.Env):
         else:
             scans = split_scans(self.tables.store_info, split, self.tables.store_path)
             self._pool = TrainingPool.build(self.tables, scans, objects)
-        self.observation_space = observation_space(self.tables.embedding_dim, self.config.embedding_dtype)
+        self.lookup: LookupTables | None = lookup_tables(self.tables) if observation == "index" else None
+        rows = None if self.lookup is None else (len(self.lookup.view), len(self.lookup.crop))
+        self.observation_space = observation_space(self.tables.embedding_dim, self.config.embedding_dtype, rows)
         self._embedding_dtype = np.dtype(self.config.embedding_dtype)
         self.action_space = spaces.Discrete(NUM_ACTIONS)
         self._rewards = reward_table(self.config.rewards).tolist()
@@ -190,12 +211,15 @@ class SearchEnv(gym.Env):
         t, i, row = self.tables, self._image, self._row
         objects = t.objects[i].copy()
         objects[row, 0] = 1.0
-        return {
-            "objects": objects,
-            "view": t.view[i].astype(self._embedding_dtype),
-            "crop": t.crops[t.crop_row[i * NUM_INSTANCES + row]].astype(self._embedding_dtype),
-            "allowed": t.allowed[i].copy(),
-        }
+        flat = i * NUM_INSTANCES + row
+        if self.lookup is not None:
+            view, crop = self.lookup.view_rows[i : i + 1].copy(), self.lookup.crop_rows[flat : flat + 1].copy()
+        else:
+            view, crop = (
+                t.view[i].astype(self._embedding_dtype),
+                t.crops[t.crop_row[flat]].astype(self._embedding_dtype),
+            )
+        return {"objects": objects, "view": view, "crop": crop, "allowed": t.allowed[i].copy()}
 
     def _info(self) -> dict:
         t, i = self.tables, self._image

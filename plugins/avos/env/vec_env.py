@@ -14,6 +14,7 @@ With a task list, slot ``i`` runs tasks ``i, i + n, i + 2n, ...`` and then again
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 import torch
@@ -22,6 +23,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
+from avos.env.lookup import LookupTables, lookup_tables
 from avos.env.rules import DECLARE, NUM_ACTIONS, EnvConfig, reward_table
 from avos.env.search_env import observation_space, open_tables, split_scans
 from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks
@@ -40,6 +42,11 @@ class SearchVecEnv(VecEnv):
     ``step_info=True``, which fills every info as ``SearchEnv`` does (slower) and keeps ``reset_infos``
     current at auto-resets too (otherwise they are set by ``reset()`` only).
 
+    With ``observation="index"``, ``view`` and ``crop`` are int64 [1] row numbers into the embedding tables of
+    ``self.lookup`` (:class:`~avos.env.lookup.LookupTables`; their ``.npy`` files are ``self.lookup.paths``),
+    which :func:`~avos.env.lookup.expand_observation` turns back into the full observation; a network can
+    gather the rows itself (``sb3_drqn``'s ``lookup_tables`` policy option), so that no step copies embeddings.
+
     Observation arrays are preallocated buffers, alternating between two sets: the arrays a step returns stay
     valid through the next step and are overwritten by the one after. Copy what you keep longer, or pass
     ``copy_obs=True``.
@@ -56,6 +63,8 @@ class SearchVecEnv(VecEnv):
         Fill every slot's info on every step, not only at episode ends.
     copy_obs
         Return fresh observation arrays on every step instead of the alternating buffers.
+    observation
+        ``"full"`` (embeddings) or ``"index"`` (embedding table rows, see above).
     """
 
     def __init__(
@@ -69,6 +78,7 @@ class SearchVecEnv(VecEnv):
         seed: int | None = None,
         step_info: bool = False,
         copy_obs: bool = False,
+        observation: Literal["full", "index"] = "full",
     ):
         if n_envs < 1:
             raise ValueError(f"n_envs must be at least 1, not {n_envs}.")
@@ -87,8 +97,13 @@ class SearchVecEnv(VecEnv):
             self._generators: list[np.random.Generator | None] = [None] * n_envs
             self._uniforms = np.zeros((n_envs, UNIFORM_BLOCK, UNIFORMS_PER_TASK))
             self._cursor = np.full(n_envs, UNIFORM_BLOCK, dtype=np.int64)  # UNIFORM_BLOCK: block used up
+        if observation not in ("full", "index"):
+            raise ValueError(f"observation must be 'full' or 'index', not {observation!r}.")
+        self.lookup: LookupTables | None = lookup_tables(t) if observation == "index" else None
+        rows = None if self.lookup is None else (len(self.lookup.view), len(self.lookup.crop))
         dtype = self.config.embedding_dtype
-        super().__init__(n_envs, observation_space(t.embedding_dim, dtype), spaces.Discrete(NUM_ACTIONS))
+        space = observation_space(t.embedding_dim, dtype, rows)
+        super().__init__(n_envs, space, spaces.Discrete(NUM_ACTIONS))
         self._cast = dtype != "float16"  # else the gathered float16 rows are the observation
         self.step_info, self.copy_obs = step_info, copy_obs
         self._rewards = reward_table(self.config.rewards)
@@ -99,6 +114,7 @@ class SearchVecEnv(VecEnv):
         self._row = np.zeros(n_envs, dtype=np.int64)
         self._steps = np.zeros(n_envs, dtype=np.int64)
         self._declarable = np.zeros(n_envs, dtype=bool)
+        self._flat = np.zeros(n_envs, dtype=np.int64)  # image * 33 + target row
         self._crop_rows = np.zeros(n_envs, dtype=np.int64)
         self._actions = np.zeros(n_envs, dtype=np.int64)
         # torch casts float16 to float32 several times faster than NumPy; all views share NumPy memory
@@ -114,11 +130,12 @@ class SearchVecEnv(VecEnv):
             self.seed(seed)
 
     def _new_obs(self, n: int) -> dict[str, np.ndarray]:
-        dim = self.tables.embedding_dim
+        index = self.lookup is not None
+        width, dtype = (1, np.int64) if index else (self.tables.embedding_dim, self.config.embedding_dtype)
         return {
             "objects": np.zeros((n, NUM_INSTANCES, 5), np.float32),
-            "view": np.zeros((n, dim), self.config.embedding_dtype),
-            "crop": np.zeros((n, dim), self.config.embedding_dtype),
+            "view": np.zeros((n, width), dtype),
+            "crop": np.zeros((n, width), dtype),
             "allowed": np.zeros((n, NUM_ACTIONS), np.float32),
         }
 
@@ -246,7 +263,13 @@ class SearchVecEnv(VecEnv):
         np.take(t.objects, self._image, axis=0, out=obs["objects"], mode="clip")
         obs["objects"][self._all, self._row, 0] = 1.0
         np.take(t.allowed, self._image, axis=0, out=obs["allowed"], mode="clip")
-        np.take(t.crop_row, self._image * NUM_INSTANCES + self._row, out=self._crop_rows, mode="clip")
+        np.multiply(self._image, NUM_INSTANCES, out=self._flat)
+        self._flat += self._row
+        if self.lookup is not None:
+            np.take(self.lookup.view_rows, self._image, out=obs["view"][:, 0], mode="clip")
+            np.take(self.lookup.crop_rows, self._flat, out=obs["crop"][:, 0], mode="clip")
+            return obs
+        np.take(t.crop_row, self._flat, out=self._crop_rows, mode="clip")
         for table, index, key in (
             (self._view16, self._image_t, "view"),
             (self._crops16, self._crop_rows_t, "crop"),
@@ -267,13 +290,12 @@ class SearchVecEnv(VecEnv):
         image, rows = self._image[slots], self._row[slots]
         objects = t.objects[image]
         objects[np.arange(len(slots)), rows, 0] = 1.0
-        crop_rows = t.crop_row[image * NUM_INSTANCES + rows]
-        return {
-            "objects": objects,
-            "view": self._embeddings(self._view16, image),
-            "crop": self._embeddings(self._crops16, crop_rows),
-            "allowed": t.allowed[image],
-        }
+        flat = image * NUM_INSTANCES + rows
+        if self.lookup is not None:
+            view, crop = self.lookup.view_rows[image, None], self.lookup.crop_rows[flat, None]
+        else:
+            view, crop = self._embeddings(self._view16, image), self._embeddings(self._crops16, t.crop_row[flat])
+        return {"objects": objects, "view": view, "crop": crop, "allowed": t.allowed[image]}
 
     def _embeddings(self, table: torch.Tensor, rows: np.ndarray) -> np.ndarray:
         """Fresh rows of an embedding table in the observation dtype."""
@@ -313,10 +335,10 @@ class SearchVecEnv(VecEnv):
         slots = ended.tolist()
         boxes = self.tables.top_boxes[self._image[ended], self._row[ended]]
         finals = [infos[i] for i in slots] if self.step_info else self._infos(ended)
-        flags = zip(declare[ended].tolist(), success[ended].tolist(), truncated[ended].tolist(), strict=True)
-        rows = zip(*(final[key] for key in OBS_KEYS), boxes, strict=True)  # iterating arrays gives row views
-        for i, info, (declared, ok, cut), (objects, view, crop, allowed, box) in zip(
-            slots, finals, flags, rows, strict=True
+        flags = (declare[ended].tolist(), success[ended].tolist(), truncated[ended].tolist())
+        rows = [list(final[key]) for key in OBS_KEYS]  # row views, made in one C loop per key
+        for i, info, declared, ok, cut, objects, view, crop, allowed, box in zip(
+            slots, finals, *flags, *rows, list(boxes), strict=True
         ):
             if declared:
                 info["declared_box"] = box
