@@ -1,35 +1,40 @@
-# Sized for 2 CPU cores: a smaller network, more updates per step, a 30-minute bound per seed.
+# Sized for 2 CPU cores: a small network, a 30-minute bound per seed. Where it departs from the paper, and why:
+# - discount 0.95 (the paper: 1.0). With 1.0 and a step cost of -2 over 125 steps, a wrong declaration (-50) is
+#   worth more than searching on, and a young agent learns to declare at once; 0.95 makes searching worth it.
+# - impossible moves masked (the paper lets the agent learn their -5), n-step returns, a larger learning rate.
 net:
-  branches: {objects: [128], view: [128], crop: [128]}
-  pre_lstm: [256]
-  lstm_hidden: 256
+  branches: {objects: [128], view: [64], crop: [64]}
+  pre_lstm: [128]
+  lstm_hidden: 128
   lstm_layers: 1
   post_lstm: []
-  value: [128]
-  advantage: [128]
+  value: [64]
+  advantage: [64]
   advantage_extra_key: allowed
-  action_mask: false
+  action_mask: true
   input_noise: {objects: 0.1, view: 0.05, crop: 0.05}
   input_dropout: {objects: 0.1, view: 0.1, crop: 0.1}
 drqn:
-  learning_rate: 3.0e-4
+  learning_rate: 5.0e-4
   buffer_size: 3000
   min_episodes: 16
   batch_size: 16
   sampler: tail
   max_len: 30
   success_fraction: 0.5
-  gamma: 1.0
+  gamma: 0.95
+  n_steps: 3
   train_freq: 8
   target_update_interval: 200
   double_q: true
-  exploration_initial_eps: 0.3
+  exploration_initial_eps: 0.2
   exploration_final_eps: 0.02
-  exploration_steps: 100000
+  exploration_steps: 60000
 train:
   total_steps: 600000
   time_limit_minutes: 30
   n_envs: 16
+  threads: 1
   validation_tasks: 100
   validate_every: 25000
   checkpoint_every: 25000

@@ -88,7 +88,7 @@ def test_paper_and_quick_configs_load_and_build(store):
     from avos.env import SearchVecEnv
     from avos.training import TrainConfig, _make_model
 
-    for name, hidden, layers in (("configs/paper.yaml", 1536, 3), ("configs/quick.yaml", 256, 1)):
+    for name, hidden, layers in (("configs/paper.yaml", 1536, 3), ("configs/quick.yaml", 128, 1)):
         cfg = load_config(TrainConfig, name)
         assert cfg.net.lstm_hidden == hidden and cfg.net.lstm_layers == layers
     cfg = load_config(TrainConfig, "configs/quick.yaml")
@@ -96,7 +96,7 @@ def test_paper_and_quick_configs_load_and_build(store):
     model = _make_model(cfg, env, __import__("pathlib").Path("/tmp"), 0)
     obs = env.reset()
     action, state = model.predict(obs, None, np.ones(2, bool), deterministic=True)
-    assert action.shape == (2,) and state[0].shape == (1, 2, 256)
+    assert action.shape == (2,) and state[0].shape == (1, 2, 128)
 
 
 def test_same_seed_trains_the_same_agent(store, tmp_path):

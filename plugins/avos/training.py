@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import torch as th
 from pydantic import Field
 from sb3_drqn import DRQN
 from stable_baselines3.common.callbacks import BaseCallback
@@ -31,6 +32,7 @@ class NetSettings(Strict):
     """The recurrent dueling Q-network (see :mod:`sb3_drqn.policies`)."""
 
     branches: dict[str, list[int]] = {"objects": [512, 512], "view": [512], "crop": [512]}
+    row_mlp: dict[str, list[int]] = {}  # e.g. {objects: [64, 64]}: one MLP for all 33 rows, pooled (not the paper's)
     pre_lstm: list[int] = [1536]
     lstm_hidden: int = 1536
     lstm_layers: int = 3
@@ -78,6 +80,7 @@ class TrainSettings(Strict):
     validate_every: int = Field(50_000, ge=1)  # environment steps
     checkpoint_every: int = Field(50_000, ge=1)
     device: str = "auto"
+    threads: int | None = Field(None, ge=1)  # torch CPU threads (None: torch's default); 1 lets two runs share 2 cores
     seed: int = 0
 
 
@@ -92,10 +95,8 @@ class TrainConfig(Strict):
 
 def policy_kwargs(net: NetSettings) -> dict:
     """The DRQN policy arguments of a network config."""
-    arch = net.model_dump(include={"branches", "pre_lstm", "lstm_hidden", "lstm_layers", "post_lstm", "value"})
-    arch["advantage"] = net.advantage
     return {
-        "net_arch": arch,
+        "net_arch": net.model_dump(exclude={"advantage_extra_key", "action_mask", "input_noise", "input_dropout"}),
         "advantage_extra_key": net.advantage_extra_key,
         "action_mask_key": "allowed" if net.action_mask else None,
         "input_noise": net.input_noise,
@@ -115,20 +116,18 @@ def validation_tasks(tables, count: int, seed: int) -> list[Task]:
 
 
 def success_rate(model: DRQN, tables, tasks: list[Task], config: EnvConfig) -> float:
-    """Greedy success rate of ``model`` on ``tasks`` (the LSTM state carried through each episode)."""
-    env = SearchEnv(tables, tasks=tasks, config=config)
-    obs, _ = env.reset(seed=0)
-    successes = 0
-    for _ in range(len(tasks)):
-        state, start, done = None, np.ones(1, bool), False
-        while not done:
-            batch = {k: v[None] for k, v in obs.items()}
-            action, state = model.predict(batch, state, start, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(int(action[0]))
-            start, done = np.zeros(1, bool), terminated or truncated
-        successes += bool(info["is_success"])
-        obs, _ = env.reset()
-    return successes / len(tasks)
+    """Greedy success rate of ``model`` on ``tasks``, all episodes stepped together (one batched forward a step)."""
+    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config)
+    obs = env.reset()
+    state, starts = None, np.ones(len(tasks), bool)
+    ended, success = np.zeros(len(tasks), bool), np.zeros(len(tasks), bool)
+    while not ended.all():  # a slot that has ended starts its task again; only its first episode counts
+        action, state = model.predict(obs, state, starts, deterministic=True)
+        obs, _, starts, infos = env.step(action)
+        for i in np.flatnonzero(starts & ~ended):
+            success[i] = infos[i]["is_success"]
+        ended |= starts
+    return float(success.mean())
 
 
 class _Monitor(BaseCallback):
@@ -221,6 +220,8 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     done = _read_json(run / "done.json")
     if done:
         return done
+    if cfg.train.threads is not None:
+        th.set_num_threads(cfg.train.threads)
     env = SearchVecEnv(store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed)
     tables = env.tables
     tasks = validation_tasks(tables, cfg.train.validation_tasks, seed)

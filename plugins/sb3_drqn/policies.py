@@ -2,11 +2,15 @@
 
 Data path of one step (``net_arch`` keys in brackets)::
 
-    obs[key] ──(input noise, source dropout: training only)── branch MLP per key [branches]
+    obs[key] ──(input noise, source dropout: training only)──(row MLP + pooling [row_mlp])── branch MLP [branches]
       └─ concat of all branches ── MLP [pre_lstm] ── LSTM [lstm_hidden × lstm_layers]
            ├─ MLP [value] ── Linear → V
            └─ MLP [advantage] ─┬─ Linear → A            Q = V + A − mean(A)
                                └─ (obs[advantage_extra_key] concatenated here, if set)
+
+``row_mlp={key: [sizes]}`` treats a 2-d Box key as a set of rows (DeepSets style): one MLP, shared by all
+rows, encodes each row, and the branch gets the max and the mean over rows of those codes. A feature that means
+the same in every row (say a flag and a score) is then learned once instead of once per row.
 
 ``post_lstm`` is an MLP shared by both streams, between the LSTM and the stream MLPs. The paper's "FC 2048
 split 1024/1024 into the two streams" is the same function as ``post_lstm=[], value=[1024], advantage=[1024]``
@@ -40,6 +44,7 @@ SINGLE_KEY = "obs"
 #: Layer sizes used where ``net_arch`` leaves a key out.
 DEFAULT_NET_ARCH: dict[str, Any] = {
     "branches": [],
+    "row_mlp": {},
     "pre_lstm": [64],
     "lstm_hidden": 64,
     "lstm_layers": 1,
@@ -121,6 +126,20 @@ class LookupTables(nn.Module):
         table = self.table(key)
         rows = th.index_select(table, 0, index.reshape(-1).to(device=table.device, dtype=th.long))
         return rows.float().reshape(*index.shape[:-1], table.shape[1])
+
+
+class RowPool(nn.Module):
+    """One MLP applied to every row of a ``(..., rows, features)`` input, then max and mean over the rows."""
+
+    def __init__(self, rows: int, features: int, sizes: list[int], activation_fn: type[nn.Module]):
+        super().__init__()
+        self.rows, self.features = rows, features
+        self.mlp, width = _mlp(features, sizes, activation_fn)
+        self.out_dim = 2 * width
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        codes = self.mlp(x.reshape(*x.shape[:-1], self.rows, self.features))
+        return th.cat([codes.max(dim=-2).values, codes.mean(dim=-2)], dim=-1)
 
 
 def _per_key(name: str, value: Any, keys: list[str], default: Any) -> dict[str, Any]:
@@ -205,6 +224,16 @@ class RecurrentDuelingQNetwork(nn.Module):
             input_dims[key] = lookup.table(key).shape[1]
 
         branch_sizes = _per_key("net_arch['branches']", arch["branches"], self.input_keys, [])
+        row_sizes = _per_key("net_arch['row_mlp']", arch["row_mlp"], self.input_keys, None)
+        self.row_pools = nn.ModuleDict()
+        for key, sizes in row_sizes.items():
+            if sizes is None:
+                continue
+            shape = subspaces[key].shape
+            if not isinstance(subspaces[key], spaces.Box) or len(shape) != 2 or key in self.lookup_keys:
+                raise ValueError(f"net_arch['row_mlp'] names {key!r}, whose space {subspaces[key]} is no 2-d Box.")
+            self.row_pools[key] = RowPool(shape[0], shape[1], list(sizes), activation_fn)
+            input_dims[key] = self.row_pools[key].out_dim
         self.noise_sigma = _per_key("input_noise", input_noise, self.input_keys, 0.0)
         self.dropout_p = _per_key("input_dropout", input_dropout, self.input_keys, 0.0)
         self.branches = nn.ModuleDict()
@@ -252,6 +281,11 @@ class RecurrentDuelingQNetwork(nn.Module):
             x = x * keep / (1.0 - p)
         return x
 
+    def _encode(self, key: str, x: th.Tensor) -> th.Tensor:
+        """A key's flattened input, regularised and (for ``row_mlp`` keys) pooled over its rows."""
+        x = self._regularise(key, x)
+        return self.row_pools[key](x) if key in self.row_pools else x
+
     def forward(
         self, obs: th.Tensor | dict[str, th.Tensor], lstm_states: LSTMStates | None = None
     ) -> tuple[th.Tensor, LSTMStates]:
@@ -273,7 +307,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         obs = as_dict(obs)
         lead = tuple(next(iter(obs.values())).shape[:2])
         parts = self._flat_inputs(obs, lead)
-        merged = th.cat([self.branches[k](self._regularise(k, parts[k])) for k in self.input_keys], dim=-1)
+        merged = th.cat([self.branches[k](self._encode(k, parts[k])) for k in self.input_keys], dim=-1)
         lstm_out, lstm_states = self.lstm(self.pre_lstm(merged), lstm_states)
         latent = self.post_lstm(lstm_out)
         value = self.value_out(self.value_mlp(latent))
