@@ -4,6 +4,7 @@
 # - impossible moves masked (the paper lets the agent learn their -5), n-step returns, a larger learning rate.
 net:
   branches: {objects: [128], view: [64], crop: [64]}
+  row_mlp: {objects: [32]}  # one MLP for all 33 rows, pooled: what it learns of the target row holds for unseen objects
   pre_lstm: [128]
   lstm_hidden: 128
   lstm_layers: 1

@@ -6,7 +6,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from sb3_drqn import DRQN
-from sb3_drqn.benchmark import make_cartpole_no_velocity, run
+from sb3_drqn.benchmark import BUDGET, EVAL_EVERY, make_cartpole_no_velocity, run
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -344,8 +344,50 @@ def test_paper_sized_network_runs_an_update():
     assert model._n_updates == 1
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # about 10 minutes on one shared core
 def test_solves_cartpole_without_velocities():
-    # the benchmark's DRQN settings and budget (avos bench drqn-cartpole), 20 greedy episodes at the end
-    result = run("drqn", 60_000, seed=0, eval_every=10_000)
-    assert result.mean_reward >= 450, result
+    # the benchmark's DRQN settings (DRQN_CARTPOLE), budget and evaluations (avos bench drqn-cartpole): the best
+    # checkpoint by the periodic evaluations, evaluated again on 20 new greedy episodes
+    result = run("drqn", BUDGET, seed=0, eval_every=EVAL_EVERY, eval_episodes=20)
+    assert result.best_reward >= 450, result
+
+
+def test_stored_state_is_the_acting_state_and_starts_the_sampled_windows():
+    env = make_vec_env(make_cartpole_no_velocity, n_envs=2, seed=0)
+    # learning_starts beyond the run: the weights stay fixed, so the acting states can be recomputed
+    model = small_drqn(env, stored_state=True, sampler="window", max_len=4, burn_in=2, learning_starts=10**6)
+    model.learn(400)
+    q_net = model.policy.q_net
+    episodes = list(model.replay_buffer.memories[0])
+    assert len(episodes) > 4
+    for episode in episodes:
+        assert episode.lstm_states.shape == (episode.length, 2, 1, 16)
+        np.testing.assert_array_equal(episode.lstm_states[0], 0.0)  # every episode starts from zeros
+        with th.no_grad():
+            for t in (1, episode.length // 2, episode.length - 1):
+                _, (h, c) = q_net(th.as_tensor(episode.observations["obs"][:t, None]))
+                np.testing.assert_allclose(episode.lstm_states[t, 0], h[:, 0].numpy(), atol=1e-5)
+                np.testing.assert_allclose(episode.lstm_states[t, 1], c[:, 0].numpy(), atol=1e-5)
+    # a sampled window replayed from its stored state gives the Q-values of the whole episode run from zero
+    batch = model.replay_buffer.sample(8, "window", max_len=4, burn_in=2)
+    with th.no_grad():
+        q_window, _ = q_net(batch.observations, batch.initial_states)
+        for b in range(8):
+            first = batch.observations[0, b]
+            episode, start = next(
+                (e, t)
+                for e in episodes
+                for t in range(e.length)
+                if th.equal(th.as_tensor(e.observations["obs"][t]), first)
+                and th.allclose(th.as_tensor(e.lstm_states[t, 0]), batch.initial_states[0][:, b])
+            )
+            q_full, _ = q_net(th.as_tensor(episode.observations["obs"][:, None]))
+            trained = batch.loss_mask[:, b]
+            rows = th.arange(len(trained))[trained] + start
+            np.testing.assert_allclose(q_window[trained, b].numpy(), q_full[rows, 0].numpy(), atol=1e-5)
+    assert not th.equal(batch.initial_states[0], th.zeros_like(batch.initial_states[0]))
+    # without the option, nothing is stored and windows start from zeros
+    plain = small_drqn(env, sampler="window", max_len=4, burn_in=2)
+    plain.learn(200)
+    assert plain.replay_buffer.memories[0][0].lstm_states is None
+    assert plain.replay_buffer.sample(4, "window", max_len=4, burn_in=2).initial_states is None

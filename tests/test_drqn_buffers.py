@@ -145,3 +145,22 @@ def test_unknown_sampler_is_refused():
     fill(buffer, [3])
     with pytest.raises(ValueError, match="Unknown sampler 'bogus'"):
         buffer.sample(2, "bogus")
+
+
+def test_stored_states_travel_with_their_steps_and_start_each_sequence():
+    buffer = EpisodeReplayBuffer(OBS_SPACE, ACTIONS, capacity=10, lstm_state_shape=(2, 3), seed=0)
+    with pytest.raises(ValueError, match="lstm_states must be given"):
+        fill(buffer, [3])
+    for length in (12, 7):  # the state given with step t is h = t, c = -t in every unit
+        for t in range(length):
+            done = np.array([t == length - 1])
+            info = {"terminal_observation": np.array([length], np.float32)} if done[0] else {}
+            state = (np.full((2, 1, 3), t, np.float32), np.full((2, 1, 3), -t, np.float32))
+            buffer.add(np.array([[t]], np.float32), np.zeros(1), np.ones(1), done, [info], state)
+    assert buffer.memories[0][0].lstm_states.shape == (12, 2, 2, 3)
+    for sampler in ("window", "tail", "episode"):
+        batch = buffer.sample(16, sampler, max_len=4, burn_in=2)
+        h, c = batch.initial_states
+        assert h.shape == c.shape == (2, 16, 3)
+        first_obs = batch.observations[0, :, 0]  # the observation at step t is t
+        assert (h == first_obs[None, :, None]).all() and (c == -first_obs[None, :, None]).all()

@@ -42,6 +42,7 @@ def test_train_writes_a_run_and_keeps_the_best_seed(store, tmp_path):
     assert (run / "model.zip").is_file() and (run / "config.yaml").is_file()
     rows = list(csv.DictReader(open(run / "seed_0" / "curve.csv")))
     assert [int(r["steps"]) for r in rows] == sorted(int(r["steps"]) for r in rows) and len(rows) >= 2
+    assert (run / "seed_0" / "curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     kept = DRQN.load(run / "model.zip")
     from_seed = DRQN.load(run / f"seed_{best['seed']}" / "best.zip")
     obs = {k: np.asarray(v)[None] for k, v in kept.observation_space.sample().items()}

@@ -1,9 +1,9 @@
 """Training the DRQN agent on the search task (`avos train`): configs, validation, checkpoints, seeds.
 
 A run folder holds ``config.yaml`` (resolved), ``model.zip`` (the kept agent), ``summary.json`` and one
-``seed_K/`` folder per seed with its ``curve.csv`` (learning curve), ``best.zip`` (best validation success),
-``last.zip`` + ``replay.pkl`` (to resume) and TensorBoard logs. Validation uses tasks of the training scans only:
-choosing checkpoints on test scans would leak.
+``seed_K/`` folder per seed with its learning curve (``curve.csv``, plotted in ``curve.png``), ``best.zip`` (best
+validation success), ``last.zip`` + ``replay.pkl`` (to resume) and TensorBoard logs. Validation uses tasks of the
+training scans only: choosing checkpoints on test scans would leak.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
-from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
+from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
 from avos.store import open_store
 
 
@@ -191,6 +191,36 @@ def _append_curve(path: Path, steps, train_success, validation, loss, eps) -> No
         if new:
             w.writerow(["steps", "train_success", "validation_success", "loss", "epsilon"])
         w.writerow([steps, f"{train_success:.4f}", f"{validation:.4f}", f"{loss:.5f}", f"{eps:.4f}"])
+    plot_learning_curve(path, path.with_suffix(".png"))
+
+
+def plot_learning_curve(curve_csv: Path, png: Path) -> None:
+    """Plot a run's ``curve.csv``: validation and training success (ε-greedy, last 100 episodes) per env step.
+
+    Parameters
+    ----------
+    curve_csv
+        The learning curve `avos train` writes in each seed folder.
+    png
+        The picture to write (atomically).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(curve_csv, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    steps = [int(r["steps"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    for column, label in (("validation_success", "validation (greedy, training scans)"),
+                          ("train_success", "training episodes (ε-greedy)")):  # fmt: skip
+        ax.plot(steps, [float(r[column]) for r in rows], marker="o", markersize=3, label=label)
+    ax.set(xlabel="environment steps", ylabel="success rate", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    write_png_atomic(png, fig)
+    plt.close(fig)
 
 
 def save_checkpoint(model: DRQN, run: Path) -> None:

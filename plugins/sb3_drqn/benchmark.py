@@ -4,10 +4,15 @@ Both algorithms get the same step budget, seeds and evaluation: every ``eval_eve
 training pauses and the greedy policy plays ``eval_episodes`` episodes on a separately seeded env. Wall time
 counts training only (evaluation excluded). A run "solves" the task at the first evaluation whose mean
 reward reaches ``threshold`` (450 of the maximum 500).
+
+The model a run reports is its best checkpoint by those periodic evaluations (as SB3's EvalCallback keeps
+``best_model``), evaluated again on ``eval_episodes`` new episodes of another seed, so that the reported mean is
+not the maximum it was picked by.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +31,11 @@ from torch import nn
 from sb3_drqn.drqn import DRQN
 
 ALGORITHMS = ("drqn", "recurrent_ppo")
+
+#: Step budget: the RL Baselines3 Zoo trains RecurrentPPO on CartPoleNoVel-v1 for 100k steps.
+BUDGET = 100_000
+#: Evaluation period (steps) of the benchmark and of the slow test.
+EVAL_EVERY = 5_000
 
 
 class CartPoleNoVelocity(gym.ObservationWrapper):
@@ -60,14 +70,21 @@ def linear(start: float) -> Callable[[float], float]:
     return schedule
 
 
-#: DRQN settings for this task, from short runs (30k–60k steps, seed 0). Whole episodes are replayed from a
-#: zero state, as the agent acts: shorter windows (16 or 32 steps after an 8- or 32-step burn-in) learned as
-#: fast but their greedy policy was no steadier.
+#: DRQN settings for this task (the benchmark's and the slow test's), from 100k-step runs of seed 0: R2D2-style
+#: windows of 40 trained steps after a 20-step burn-in, replayed from the LSTM state stored while acting, 3-step
+#: Double DQN targets, a soft target update. Seed 0's best checkpoint (45k steps) scores 476 on new episodes, but
+#: the greedy policy swings by 150-300 between evaluations: it keeps the pole up and lets the cart drift off the
+#: track. Whole episodes from a zero state, a 0.995 or 0.997 discount, 5- or 10-step returns, a lower learning
+#: rate, a 128-unit LSTM, inputs scaled ×5 and RL-Zoo-DQN-style bursts of updates against a fixed target did no
+#: better over 35k-100k steps.
 DRQN_CARTPOLE: dict[str, Any] = dict(
     n_envs=8,
     learning_rate=linear(1e-3),
-    batch_size=16,
-    sampler="episode",
+    batch_size=32,
+    sampler="window",
+    max_len=40,
+    burn_in=20,
+    stored_state=True,
     gamma=0.99,
     n_steps=3,
     train_freq=8,
@@ -110,8 +127,10 @@ class RunResult:
     algorithm: str
     seed: int
     steps: int  #: environment steps trained
-    mean_reward: float  #: final evaluation
-    std_reward: float
+    final_reward: float  #: mean reward of the last periodic evaluation (the model at the end of training)
+    best_step: int  #: steps at the best periodic evaluation (the first of equals)
+    best_reward: float  #: mean reward of the best checkpoint, evaluated again on new episodes
+    best_std: float
     train_seconds: float  #: wall time of training only
     solved_at: int | None  #: steps at the first evaluation reaching the threshold, None if none did
     curve: list[tuple[int, float]] = field(default_factory=list)  #: (steps, mean reward) of every evaluation
@@ -130,23 +149,26 @@ def make_model(algorithm: str, seed: int, overrides: dict[str, Any] | None = Non
 
 
 class _PeriodicEvaluation(BaseCallback):
-    """Evaluate the greedy policy whenever training passes a multiple of ``every`` steps, and at the end."""
+    """Evaluate the greedy policy whenever training passes a multiple of ``every`` steps, and at the end;
+    keep a copy of the policy's weights at the best evaluation."""
 
     def __init__(self, eval_env: VecEnv, every: int, episodes: int, on_eval: Callable[[int, float], None] | None):
         super().__init__()
         self.eval_env, self.every, self.episodes, self.on_eval = eval_env, every, episodes, on_eval
         self.curve: list[tuple[int, float]] = []
-        self.final = (0.0, 0.0)
+        self.best_weights: dict[str, Any] | None = None
         self.seconds = 0.0  # time spent evaluating, left out of the training time
         self._next = every
 
     def _evaluate(self) -> None:
         start = time.perf_counter()
-        self.final = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.episodes, deterministic=True)
+        mean, _ = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.episodes, deterministic=True)
+        if not self.curve or mean > max(reward for _, reward in self.curve):
+            self.best_weights = copy.deepcopy(self.model.policy.state_dict())
         self.seconds += time.perf_counter() - start
-        self.curve.append((self.num_timesteps, float(self.final[0])))
+        self.curve.append((self.num_timesteps, float(mean)))
         if self.on_eval is not None:
-            self.on_eval(self.num_timesteps, float(self.final[0]))
+            self.on_eval(self.num_timesteps, float(mean))
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
@@ -161,9 +183,9 @@ class _PeriodicEvaluation(BaseCallback):
 
 def run(
     algorithm: str,
-    total_timesteps: int,
+    total_timesteps: int = BUDGET,
     seed: int = 0,
-    eval_every: int = 10_000,
+    eval_every: int = EVAL_EVERY,
     eval_episodes: int = 20,
     threshold: float = 450.0,
     overrides: dict[str, Any] | None = None,
@@ -178,7 +200,8 @@ def run(
     total_timesteps
         Step budget (one ``learn`` call, so that learning-rate and exploration schedules span all of it).
     seed
-        Seeds the model, its training envs and (offset by 10 000) the evaluation env.
+        Seeds the model, its training envs, (offset by 10 000) the periodic evaluation env and (offset by
+        20 000) the env the best checkpoint is evaluated on again.
     eval_every, eval_episodes
         Evaluation period in steps and episodes per evaluation (greedy actions).
     threshold
@@ -195,13 +218,18 @@ def run(
     model.learn(total_timesteps, callback=evaluation)
     train_seconds = time.perf_counter() - start - evaluation.seconds
     solved_at = next((steps for steps, mean in evaluation.curve if mean >= threshold), None)
-    mean, std = evaluation.final
+    best_step, _ = max(evaluation.curve, key=lambda point: point[1])
+    model.policy.load_state_dict(evaluation.best_weights)
+    test_env = make_vec_env(make_cartpole_no_velocity, n_envs=1, seed=seed + 20_000)
+    best_mean, best_std = evaluate_policy(model, test_env, n_eval_episodes=eval_episodes, deterministic=True)
     return RunResult(
         algorithm,
         seed,
         model.num_timesteps,
-        float(mean),
-        float(std),
+        evaluation.curve[-1][1],
+        best_step,
+        float(best_mean),
+        float(best_std),
         train_seconds,
         solved_at,
         evaluation.curve,

@@ -6,7 +6,11 @@ episode ends. Episodes go to one memory, or with ``success_fraction`` set to two
 ``info["is_success"]`` at the episode's end), each holding at most ``capacity`` episodes (oldest dropped
 first).
 
-Samplers (each sequence is replayed from a zero LSTM state):
+With ``lstm_state_shape`` set, each step also keeps the LSTM state the agent acted on it with (R2D2's stored
+state), and every sampled sequence is replayed from the stored state of its first replayed step instead of from
+zeros. The state is stored once per step, float32, 2 × layers × hidden numbers a step.
+
+Samplers (each sequence starts from a zero LSTM state, or from its stored state):
 
 - ``tail``: the last L steps of each episode, L uniform in 1..max_len, one L per batch (the paper's).
 - ``window``: max_len consecutive steps at a uniform start, preceded by up to ``burn_in`` steps that only warm
@@ -40,6 +44,7 @@ class Episode(NamedTuple):
     bootstrap_steps: np.ndarray  #: (T,) m = min(n, T - t): the target bootstraps from observation t + m
     bootstrap_discounts: np.ndarray  #: (T,) gamma**m, or 0 where t + m is a true terminal state
     success: bool
+    lstm_states: np.ndarray | None = None  #: (T, 2, layers, hidden): (h, c) fed into each step, if stored
 
     @property
     def length(self) -> int:
@@ -55,6 +60,7 @@ class EpisodeBatch(NamedTuple):
     bootstrap_index: th.Tensor  #: long, position (in the same sequence) of the observation to bootstrap from
     bootstrap_discounts: th.Tensor
     loss_mask: th.Tensor  #: bool, True on the steps the loss is computed on
+    initial_states: tuple[th.Tensor, th.Tensor] | None = None  #: stored (h, c), each (layers, batch, hidden)
 
 
 def n_step_targets(
@@ -111,6 +117,9 @@ class EpisodeReplayBuffer:
         :meth:`ready` is True once every memory in use holds at least this many episodes (the paper: 48).
     seed
         Seed of the sampling generator.
+    lstm_state_shape
+        ``(layers, hidden)`` of the agent's LSTM to store its acting state with every step (then :meth:`add`
+        needs ``lstm_states``); None stores none and replays from zeros.
     """
 
     def __init__(
@@ -124,6 +133,7 @@ class EpisodeReplayBuffer:
         success_fraction: float | None = None,
         min_episodes: int = 1,
         seed: int | None = None,
+        lstm_state_shape: tuple[int, int] | None = None,
     ):
         if success_fraction is not None and not 0.0 <= success_fraction <= 1.0:
             raise ValueError(f"success_fraction must be in [0, 1] or None, not {success_fraction}.")
@@ -138,6 +148,7 @@ class EpisodeReplayBuffer:
         self.n_steps = n_steps
         self.success_fraction = success_fraction
         self.min_episodes = min_episodes
+        self.lstm_state_shape = lstm_state_shape
         self.rng = np.random.default_rng(seed)
         n_memories = 1 if success_fraction is None else 2
         self.memories: list[deque[Episode]] = [deque(maxlen=capacity) for _ in range(n_memories)]
@@ -146,7 +157,9 @@ class EpisodeReplayBuffer:
     # ----------------------------------------------------------------- storing
     def reset_in_progress(self) -> None:
         """Forget the unfinished episodes (call when the envs are reset outside :meth:`add`)."""
-        self._steps: list[list[tuple[dict[str, np.ndarray], int, float]]] = [[] for _ in range(self.n_envs)]
+        self._steps: list[list[tuple[dict[str, np.ndarray], int, float, np.ndarray | None]]] = [
+            [] for _ in range(self.n_envs)
+        ]
 
     def add(
         self,
@@ -155,17 +168,27 @@ class EpisodeReplayBuffer:
         rewards: np.ndarray,
         dones: np.ndarray,
         infos: list[dict[str, Any]],
+        lstm_states: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """Record one VecEnv step: ``obs`` is what ``actions`` were taken on (the previous step's result).
 
         An env's episode is closed when ``dones`` says so; its final observation is
         ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` tells truncation from
-        termination, as SB3's VecEnvs report them.
+        termination, as SB3's VecEnvs report them. ``lstm_states`` is the ``(h, c)`` the actions were chosen
+        with, each ``(layers, n_envs, hidden)`` (zeros where an episode starts); needed exactly when the buffer
+        stores states.
         """
+        if (lstm_states is None) != (self.lstm_state_shape is None):
+            raise ValueError(
+                "lstm_states must be given exactly when the buffer stores states "
+                f"(lstm_state_shape={self.lstm_state_shape})."
+            )
         obs = as_dict(obs)
+        states = None if lstm_states is None else np.stack([np.asarray(s, np.float32) for s in lstm_states])
         for i in range(self.n_envs):
             step_obs = {key: np.array(obs[key][i]) for key in self.keys}
-            self._steps[i].append((step_obs, int(actions[i]), float(rewards[i])))
+            step_state = None if states is None else states[:, :, i].copy()
+            self._steps[i].append((step_obs, int(actions[i]), float(rewards[i]), step_state))
             if dones[i]:
                 final = as_dict(infos[i]["terminal_observation"])
                 self._close(i, {key: np.asarray(final[key]) for key in self.keys}, infos[i])
@@ -186,6 +209,7 @@ class EpisodeReplayBuffer:
             boot_steps,
             boot_discounts,
             success,
+            None if self.lstm_state_shape is None else np.stack([s[3] for s in steps]),
         )
         self.memories[0 if self.success_fraction is None or success else 1].append(episode)
 
@@ -273,6 +297,9 @@ class EpisodeReplayBuffer:
         boot_index = np.zeros(shape, np.int64)
         boot_discount = np.zeros(shape, np.float32)
         loss_mask = np.zeros(shape, bool)
+        initial = None  # (2, layers, batch, hidden): the stored (h, c) at each sequence's first replayed step
+        if self.lstm_state_shape is not None:
+            initial = np.stack([e.lstm_states[first] for e, first, _, _ in segments]).transpose(1, 2, 0, 3).copy()
         for b, ((e, first, train_from, end), span) in enumerate(zip(segments, spans, strict=True)):
             for key in self.keys:
                 obs[key][:span, b] = e.observations[key][first : first + span]
@@ -295,4 +322,5 @@ class EpisodeReplayBuffer:
             tensor(boot_index),
             tensor(boot_discount),
             tensor(loss_mask),
+            None if initial is None else (tensor(initial[0]), tensor(initial[1])),
         )

@@ -2,8 +2,9 @@
 
 How the LSTM state travels follows sb3-contrib's RecurrentPPO: the algorithm keeps ``_last_lstm_states`` for
 its training envs and resets an env's state where ``_last_episode_starts`` is set; ``predict(obs, state,
-episode_start, deterministic)`` takes and returns the state the same way. Replayed sequences always start from
-a zero state (optionally warmed up by burn-in steps, see :mod:`sb3_drqn.buffers`).
+episode_start, deterministic)`` takes and returns the state the same way. Replayed sequences start from a zero
+state, or with ``stored_state=True`` from the state the agent acted with (R2D2), optionally warmed up by burn-in
+steps (see :mod:`sb3_drqn.buffers`).
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ class DRQN(OffPolicyAlgorithm):
     sampler, max_len, burn_in
         How sequences are drawn: ``tail`` (the paper's, L uniform in 1..max_len), ``window`` (max_len steps
         after up to ``burn_in`` untrained steps) or ``episode``; see :mod:`sb3_drqn.buffers`.
+    stored_state
+        Store the acting LSTM state with every step and replay each sequence from the stored state of its first
+        step (online and target network alike), R2D2-style; False replays from zeros.
     success_fraction
         None: one replay memory. A float: separate memories for successful and unsuccessful episodes
         (``info["is_success"]`` at the episode's end) and this fraction of each batch successful (the paper:
@@ -106,6 +110,7 @@ class DRQN(OffPolicyAlgorithm):
         sampler: str = "tail",
         max_len: int = 30,
         burn_in: int = 0,
+        stored_state: bool = False,
         success_fraction: float | None = None,
         tau: float = 1.0,
         gamma: float = 0.99,
@@ -164,6 +169,7 @@ class DRQN(OffPolicyAlgorithm):
         self.sampler = sampler
         self.max_len = max_len
         self.burn_in = burn_in
+        self.stored_state = stored_state
         self.success_fraction = success_fraction
         self.target_update_interval = target_update_interval
         self.double_q = double_q
@@ -182,6 +188,10 @@ class DRQN(OffPolicyAlgorithm):
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
+        self.policy = self.policy_class(
+            self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
+        )
+        self.policy = self.policy.to(self.device)
         self.replay_buffer = EpisodeReplayBuffer(
             self.observation_space,
             self.action_space,
@@ -192,11 +202,8 @@ class DRQN(OffPolicyAlgorithm):
             success_fraction=self.success_fraction,
             min_episodes=self.min_episodes,
             seed=self.seed,
+            lstm_state_shape=self.policy.q_net.lstm_state_shape if self.stored_state else None,
         )
-        self.policy = self.policy_class(
-            self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
-        )
-        self.policy = self.policy.to(self.device)
         self._update_exploration_rate()
 
     def _zero_lstm_states(self, n_envs: int) -> tuple[th.Tensor, th.Tensor]:
@@ -253,10 +260,13 @@ class DRQN(OffPolicyAlgorithm):
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
+                keep = (1.0 - starts).view(1, -1, 1)  # the state this step acts on: zero where an episode starts
+                acting_states = (self._last_lstm_states[0] * keep, self._last_lstm_states[1] * keep)
                 actions, self._last_lstm_states = self.policy.act(
-                    obs_tensor, self._last_lstm_states, starts, self.exploration_rate
+                    obs_tensor, acting_states, starts, self.exploration_rate
                 )
             actions = actions.cpu().numpy()
+            stored = tuple(s.cpu().numpy() for s in acting_states) if self.stored_state else None
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
             self._steps_since_train += env.num_envs
@@ -265,7 +275,7 @@ class DRQN(OffPolicyAlgorithm):
             if not callback.on_step():
                 return False
             self._update_info_buffer(infos, dones)
-            self.replay_buffer.add(self._last_obs, actions, rewards, dones, infos)
+            self.replay_buffer.add(self._last_obs, actions, rewards, dones, infos, stored)
             self._last_obs = new_obs
             self._last_episode_starts = dones
             self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
@@ -315,7 +325,7 @@ class DRQN(OffPolicyAlgorithm):
             Q-values of the online network on ``batch`` (used to choose the bootstrap action with Double DQN).
         """
         with th.no_grad():
-            target_q, _ = self.policy.q_net_target(batch.observations)
+            target_q, _ = self.policy.q_net_target(batch.observations, batch.initial_states)
             if self.double_q:
                 best = online_q.detach().argmax(dim=-1, keepdim=True)
                 next_values = target_q.gather(-1, best).squeeze(-1)
@@ -328,7 +338,7 @@ class DRQN(OffPolicyAlgorithm):
 
     def loss_of(self, batch: EpisodeBatch) -> th.Tensor:
         """TD loss averaged over the trained steps of ``batch`` (burn-in and padding are left out)."""
-        q_values, _ = self.policy.q_net(batch.observations)
+        q_values, _ = self.policy.q_net(batch.observations, batch.initial_states)
         targets = self.td_targets(batch, q_values)
         taken = q_values.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)
         return LOSSES[self.loss](taken[batch.loss_mask], targets[batch.loss_mask])

@@ -14,7 +14,6 @@ termination (Table IV). Each writes ``episodes.csv``, ``summary.json`` and, wher
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -35,7 +34,7 @@ from avos.evaluation.runner import (
     scan_groups,
     write_csv,
 )
-from avos.fileio import write_bytes_atomic, write_json_atomic
+from avos.fileio import write_json_atomic, write_png_atomic
 
 KINDS = ("exploration", "approaching", "termination")
 APPROACH_BELOW = 0.5  # Fig. 5 averages the tasks whose initial confidence is below this
@@ -257,12 +256,6 @@ def _difficulties(rows: Sequence[dict]) -> list[str]:
     return sorted({r["difficulty"] for r in rows if r["difficulty"]}, key=lambda d: (order.get(d, 3), d))
 
 
-def _save(fig, path: Path) -> None:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
-    write_bytes_atomic(path, buffer.getvalue())
-
-
 def plot_exploration(results: dict, path: Path) -> None:
     """Fig. 4: exploration success against the number of actions, one panel per difficulty."""
     import matplotlib
@@ -281,7 +274,7 @@ def plot_exploration(results: dict, path: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success (target in view)")
     axes[0][-1].legend(fontsize=8, loc="lower right")
-    _save(fig, path)
+    write_png_atomic(path, fig)
     plt.close(fig)
 
 
@@ -305,5 +298,5 @@ def plot_approaching(results: dict, path: Path) -> None:
     ax.set(xlabel="actions", ylabel="target confidence", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    _save(fig, path)
+    write_png_atomic(path, fig)
     plt.close(fig)
