@@ -36,7 +36,7 @@ class Profile:
 
 
 PROFILES = {
-    "full": Profile("small", (), "quick.yaml", 60_000, 20, 10, 3),
+    "full": Profile("small", (), "quick.yaml", 100_000, 10, 10, 3),
     "fast": Profile("tiny", ("--samples", "4000", "--epochs", "3", "--eval-images", "20"), "ci.yaml", 3_000, 3, 3, 1),
 }
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from avos.training import train
+from avos import AvosError
+from avos.training import plot_learning_curve, train
 
 from avos_cli.console import console, progress
 
@@ -42,6 +43,19 @@ def train_command(
     console.print(f"Kept seed {summary['kept_seed']}: [bold]{run / 'model.zip'}[/]")
 
 
+def curve_command(
+    run: Path = typer.Argument(..., help="Run folder of `avos train`."),
+) -> None:
+    """Plot the learning curve of every seed of a run (SEED/curve.png; `avos train` also does it as it goes)."""
+    curves = sorted(run.glob("seed_*/curve.csv"))
+    if not curves:
+        raise AvosError(f"{run}: no seed_*/curve.csv; give a run folder written by `avos train`.")
+    for curve in curves:
+        plot_learning_curve(curve, curve.with_suffix(".png"))
+        console.print(f"Wrote [bold]{curve.with_suffix('.png')}[/]")
+
+
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add this group's commands to the app."""
     app.command("train")(train_command)
+    app.command("curve")(curve_command)

@@ -82,6 +82,12 @@ def test_cli_train(store, tmp_path):
     result = CliRunner().invoke(app, args + [a for s in TINY for a in ("--set", s)])
     assert result.exit_code == 0, result.output
     assert "Kept seed 0" in result.output
+    png = tmp_path / "run" / "seed_0" / "curve.png"
+    png.unlink()
+    result = CliRunner().invoke(app, ["curve", str(tmp_path / "run")])
+    assert result.exit_code == 0 and png.read_bytes()[:4] == b"\x89PNG", result.output
+    result = CliRunner().invoke(app, ["curve", str(tmp_path)])
+    assert result.exit_code == 2 and "no seed_*/curve.csv" in result.output
 
 
 def test_paper_and_quick_configs_load_and_build(store):
