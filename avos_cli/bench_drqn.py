@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import typer
 from rich.table import Table
 
@@ -9,9 +11,11 @@ from avos_cli.console import console, progress
 
 
 def drqn_cartpole(
-    steps: int = typer.Option(60_000, help="Environment steps each algorithm trains for."),
+    steps: int = typer.Option(
+        100_000, help="Environment steps each algorithm trains for (RL Zoo's RecurrentPPO budget)."
+    ),
     seed: list[int] = typer.Option([0], help="Seed (repeat the option for several); both algorithms get each."),
-    eval_every: int = typer.Option(10_000, help="Evaluate every this many steps."),
+    eval_every: int = typer.Option(5_000, help="Evaluate every this many steps."),
     episodes: int = typer.Option(20, help="Greedy episodes per evaluation."),
 ) -> None:
     """Train DRQN and sb3-contrib's RecurrentPPO on the same budget and seeds; print rewards and times."""
@@ -20,6 +24,7 @@ def drqn_cartpole(
 
     torch.set_num_threads(1)
     results = []
+    load_before = os.getloadavg()[0]
     with progress() as bar:
         for s in seed:
             for algorithm in ALGORITHMS:
@@ -29,16 +34,27 @@ def drqn_cartpole(
                     bar.update(task, completed=done, status=f"mean reward {mean:.0f}")
 
                 results.append(run(algorithm, steps, s, eval_every, episodes, on_eval=show))
-    table = Table(title=f"CartPole-v1 without velocities, {steps} steps, mean over {episodes} episodes")
-    for column in ("algorithm", "seed", "steps", "mean reward", "best eval (step)", "≥450 at step", "train s"):
+    title = f"CartPole-v1 without velocities, {steps} steps, greedy means over {episodes} episodes"
+    table = Table(title=title)
+    columns = ("algorithm", "seed", "steps", "≥450 at step", "final eval", "best eval (step)", "best model", "train s")
+    for column in columns:
         table.add_column(column, no_wrap=column == "algorithm")
     for r in results:
         solved = "-" if r.solved_at is None else str(r.solved_at)
-        reward = f"{r.mean_reward:.1f} ± {r.std_reward:.1f}"
-        best_step, best = max(r.curve, key=lambda point: point[1])
-        row = (r.algorithm, str(r.seed), str(r.steps), reward, f"{best:.1f} ({best_step})", solved)
-        table.add_row(*row, f"{r.train_seconds:.1f}")
+        best_eval = max(reward for _, reward in r.curve)
+        row = (r.algorithm, str(r.seed), str(r.steps), solved, f"{r.final_reward:.1f}")
+        table.add_row(
+            *row,
+            f"{best_eval:.1f} ({r.best_step})",
+            f"{r.best_reward:.1f} ± {r.best_std:.1f}",
+            f"{r.train_seconds:.1f}",
+        )
     console.print(table)
+    console.print(
+        f"evaluations every {eval_every} steps; 'best model': the checkpoint of the best evaluation, evaluated "
+        f"again on {episodes} new episodes; train s: wall time without evaluations, 1 torch thread; "
+        f"load average {load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
+    )
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
