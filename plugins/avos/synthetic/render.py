@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from avos.dataset.scan import Intrinsics
 
 NEAR = 0.05  # metres
 
@@ -91,14 +92,9 @@ class MeshBuilder:
 
 @dataclass
 class Camera:
-    """A pinhole camera: world→camera rotation ``R`` (camera x right, y down, z forward) and centre ``c``."""
+    """A pinhole camera: intrinsics, world→camera rotation ``R`` (camera x right, y down, z forward), centre ``c``."""
 
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
+    intrinsics: Intrinsics
     R: np.ndarray
     c: np.ndarray
 
@@ -111,7 +107,7 @@ class Camera:
         right = np.array([-sh, 0.0, ch])
         down = np.cross(forward, right)
         R = np.stack([right, down, forward])
-        return Camera(width, height, fx, fx, width / 2, height / 2, R, np.asarray(position, float))
+        return Camera(Intrinsics(width, height, fx, fx, width / 2, height / 2), R, np.asarray(position, float))
 
 
 @dataclass
@@ -152,17 +148,18 @@ class Renderer:
 
     def _rays(self, cam: Camera) -> tuple[np.ndarray, np.ndarray]:
         """Normalised image coordinates of pixel centres: x per column [W], y per row [H]."""
-        key = (cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy)
-        if key != self._grid_key:
-            self._xt = ((np.arange(cam.width) + 0.5 - cam.cx) / cam.fx).astype(np.float32)
-            self._yt = ((np.arange(cam.height) + 0.5 - cam.cy) / cam.fy).astype(np.float32)
-            self._grid_key = key
+        k = cam.intrinsics
+        if k != self._grid_key:
+            self._xt = ((np.arange(k.width) + 0.5 - k.cx) / k.fx).astype(np.float32)
+            self._yt = ((np.arange(k.height) + 0.5 - k.cy) / k.fy).astype(np.float32)
+            self._grid_key = k
         return self._xt, self._yt
 
     def rasterise(self, cam: Camera) -> tuple[np.ndarray, np.ndarray]:
         """Depth along the optical axis (inf where empty) and the quad index per pixel (-1 where empty)."""
         m = self.mesh
-        W, H = cam.width, cam.height
+        k = cam.intrinsics
+        W, H = k.width, k.height
         xt, yt = self._rays(cam)
         zbuf = np.full((H, W), np.inf, np.float32)
         fbuf = np.full((H, W), -1, dtype=np.int32)
@@ -173,7 +170,7 @@ class Renderer:
         ahead = z > NEAR
         all_ahead = ahead.all(axis=1)
         zs = np.maximum(z, NEAR)
-        proj = np.stack([pc[..., 0] / zs * cam.fx + cam.cx, pc[..., 1] / zs * cam.fy + cam.cy], -1)
+        proj = np.stack([pc[..., 0] / zs * k.fx + k.cx, pc[..., 1] / zs * k.fy + k.cy], -1)
         lo, hi = proj.min(1), proj.max(1)
         # Drawn side faces the camera, something is ahead, and (if wholly ahead) it overlaps the image.
         visible = (offset < -1e-9) & ahead.any(axis=1)
@@ -185,7 +182,7 @@ class Renderer:
                 poly = _clip_near(pc[f])
                 if len(poly) < 3:
                     continue
-                uv = np.stack([poly[:, 0] / poly[:, 2] * cam.fx + cam.cx, poly[:, 1] / poly[:, 2] * cam.fy + cam.cy], 1)
+                uv = np.stack([poly[:, 0] / poly[:, 2] * k.fx + k.cx, poly[:, 1] / poly[:, 2] * k.fy + k.cy], 1)
             x0, y0 = np.maximum(np.floor(uv.min(0)).astype(int), 0)
             x1, y1 = np.minimum(np.ceil(uv.max(0)).astype(int), (W, H))
             if x0 >= x1 or y0 >= y1:

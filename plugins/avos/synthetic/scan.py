@@ -143,7 +143,7 @@ def generate_scan(spec: ScanSpec, root: str | Path) -> dict:
             boxes=boxes,
             world_pos_mm=world_pos * 1000,
             directions=directions,
-            intrinsics=(spec.width, spec.height, cam.fx, cam.fy, cam.cx, cam.cy),
+            intrinsics=tuple(cam.intrinsics),
             present_names=[INSTANCE_NAMES[i - 1] for i in placed if i in present],
         )
         layout = {"apartment": asdict(apartment), "arrangement": asdict(arrangement), "spec": asdict(spec)}
