@@ -82,6 +82,21 @@ def small_drqn(env, **kwargs):
     return DRQN("MlpLstmPolicy", env, **settings)
 
 
+def assert_same_greedy_rollout(model, other, env, seed: int, steps: int) -> None:
+    """Both models act greedily on one Dict-observation episode: same actions and LSTM states at every step."""
+    obs, _ = env.reset(seed=seed)
+    state_a = state_b = None
+    start = np.array([True])
+    for _ in range(steps):
+        batch = {k: v[None] for k, v in obs.items()}
+        action_a, state_a = model.predict(batch, state_a, start, deterministic=True)
+        action_b, state_b = other.predict(batch, state_b, start, deterministic=True)
+        np.testing.assert_array_equal(action_a, action_b)
+        np.testing.assert_array_equal(state_a[0], state_b[0])
+        obs, *_ = env.step(int(action_a[0]))
+        start = np.array([False])
+
+
 def test_td_target_on_the_two_step_problem():
     model = small_drqn(TwoStepEnv(), gamma=0.5, sampler="episode", double_q=False)
     model.learn(40)
@@ -170,17 +185,7 @@ def test_save_load_round_trip_gives_identical_predictions(tmp_path):
     model.learn(200)
     model.save(tmp_path / "model.zip")
     loaded = DRQN.load(tmp_path / "model.zip", env=env, device="cpu")
-    obs, _ = env.reset(seed=5)
-    state_a = state_b = None
-    start = np.array([True])
-    for _ in range(10):
-        batch_obs = {k: v[None] for k, v in obs.items()}
-        action_a, state_a = model.predict(batch_obs, state_a, start, deterministic=True)
-        action_b, state_b = loaded.predict(batch_obs, state_b, start, deterministic=True)
-        np.testing.assert_array_equal(action_a, action_b)
-        np.testing.assert_array_equal(state_a[0], state_b[0])
-        obs, *_ = env.step(int(action_a[0]))
-        start = np.array([False])
+    assert_same_greedy_rollout(model, loaded, env, seed=5, steps=10)
     assert loaded.num_timesteps == model.num_timesteps and loaded._n_updates == model._n_updates
     model.save_replay_buffer(tmp_path / "replay.pkl")
     loaded.load_replay_buffer(tmp_path / "replay.pkl")

@@ -10,6 +10,8 @@ from gymnasium import spaces
 from sb3_drqn import DRQN
 from sb3_drqn.policies import RecurrentDuelingQNetwork
 
+from tests.test_drqn import assert_same_greedy_rollout
+
 th.set_num_threads(1)
 
 ROWS, WIDTH = 10, 3
@@ -81,17 +83,7 @@ def test_save_keeps_only_the_path_and_load_predicts_the_same(table_file, tmp_pat
     assert "q_net.branches.row.0.weight" in weights and not [key for key in weights if "lookup" in key]
     loaded = DRQN.load(tmp_path / "model.zip", env=env, device="cpu")
     assert loaded.policy_kwargs["lookup_tables"] == {"row": str(path)}
-    obs, _ = env.reset(seed=3)
-    state_a = state_b = None
-    start = np.array([True])
-    for _ in range(8):
-        batch = {k: v[None] for k, v in obs.items()}
-        action_a, state_a = model.predict(batch, state_a, start, deterministic=True)
-        action_b, state_b = loaded.predict(batch, state_b, start, deterministic=True)
-        np.testing.assert_array_equal(action_a, action_b)
-        np.testing.assert_array_equal(state_a[0], state_b[0])
-        obs, *_ = env.step(int(action_a[0]))
-        start = np.array([False])
+    assert_same_greedy_rollout(model, loaded, env, seed=3, steps=8)
 
 
 def test_a_table_replaced_on_disk_is_what_a_loaded_model_reads(table_file, tmp_path):
