@@ -76,6 +76,22 @@ def expand_observation(obs: dict[str, np.ndarray], tables: dict[str, np.ndarray]
     return full
 
 
+def observation_lookup(tables: SearchTables, observation: str) -> tuple[LookupTables | None, tuple[int, int] | None]:
+    """The lookup tables of an env's ``observation`` mode and their (view, crop) row counts; (None, None) for "full".
+
+    Raises
+    ------
+    ValueError
+        When ``observation`` is neither "full" nor "index".
+    """
+    if observation not in ("full", "index"):
+        raise ValueError(f"observation must be 'full' or 'index', not {observation!r}.")
+    if observation == "full":
+        return None, None
+    lookup = lookup_tables(tables)
+    return lookup, (len(lookup.view), len(lookup.crop))
+
+
 def lookup_tables(tables: SearchTables) -> LookupTables:
     """The lookup tables for an env over ``tables``: the store's (written if missing or stale), else in memory."""
     if not (Path(tables.store_path) / "store.json").is_file():

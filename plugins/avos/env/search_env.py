@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
-from avos.env.lookup import LookupTables, lookup_tables
+from avos.env.lookup import LookupTables, observation_lookup
 from avos.env.rules import ACTION_NAMES, DECLARE, NUM_ACTIONS, EnvConfig, reward_code, reward_table
 from avos.env.tables import SearchTables, load_tables, open_for_env
 from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks, task_scans
@@ -132,8 +132,6 @@ class SearchEnv(gym.Env):
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r} is not supported; use None or 'rgb_array'.")
-        if observation not in ("full", "index"):
-            raise ValueError(f"observation must be 'full' or 'index', not {observation!r}.")
         self.config = config or EnvConfig()
         self.render_mode = render_mode
         self.tasks = list(tasks) if tasks is not None else None
@@ -144,8 +142,8 @@ class SearchEnv(gym.Env):
         else:
             scans = split_scans(self.tables.store_info, split, self.tables.store_path)
             self._pool = TrainingPool.build(self.tables, scans, objects)
-        self.lookup: LookupTables | None = lookup_tables(self.tables) if observation == "index" else None
-        rows = None if self.lookup is None else (len(self.lookup.view), len(self.lookup.crop))
+        self.lookup: LookupTables | None
+        self.lookup, rows = observation_lookup(self.tables, observation)
         self.observation_space = observation_space(self.tables.embedding_dim, self.config.embedding_dtype, rows)
         self._embedding_dtype = np.dtype(self.config.embedding_dtype)
         self.action_space = spaces.Discrete(NUM_ACTIONS)

@@ -23,7 +23,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
-from avos.env.lookup import LookupTables, lookup_tables
+from avos.env.lookup import LookupTables, observation_lookup
 from avos.env.rules import DECLARE, NUM_ACTIONS, EnvConfig, reward_table
 from avos.env.search_env import observation_space, open_tables, split_scans
 from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks
@@ -97,10 +97,8 @@ class SearchVecEnv(VecEnv):
             self._generators: list[np.random.Generator | None] = [None] * n_envs
             self._uniforms = np.zeros((n_envs, UNIFORM_BLOCK, UNIFORMS_PER_TASK))
             self._cursor = np.full(n_envs, UNIFORM_BLOCK, dtype=np.int64)  # UNIFORM_BLOCK: block used up
-        if observation not in ("full", "index"):
-            raise ValueError(f"observation must be 'full' or 'index', not {observation!r}.")
-        self.lookup: LookupTables | None = lookup_tables(t) if observation == "index" else None
-        rows = None if self.lookup is None else (len(self.lookup.view), len(self.lookup.crop))
+        self.lookup: LookupTables | None
+        self.lookup, rows = observation_lookup(t, observation)
         dtype = self.config.embedding_dtype
         space = observation_space(t.embedding_dim, dtype, rows)
         super().__init__(n_envs, space, spaces.Discrete(NUM_ACTIONS))
