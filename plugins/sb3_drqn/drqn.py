@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_drqn.buffers import SAMPLERS, EpisodeBatch, EpisodeReplayBuffer
-from sb3_drqn.policies import RecurrentDuelingQPolicy, check_observation_space
+from sb3_drqn.policies import RecurrentDuelingQPolicy, check_observation_space, reset_states
 
 SelfDRQN = TypeVar("SelfDRQN", bound="DRQN")
 
@@ -260,13 +260,13 @@ class DRQN(OffPolicyAlgorithm):
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
-                keep = (1.0 - starts).view(1, -1, 1)  # the state this step acts on: zero where an episode starts
-                acting_states = (self._last_lstm_states[0] * keep, self._last_lstm_states[1] * keep)
+                stored = None  # with stored_state: the state this step acts on (act() resets it the same way)
+                if self.stored_state:
+                    stored = tuple(s.cpu().numpy() for s in reset_states(self._last_lstm_states, starts))
                 actions, self._last_lstm_states = self.policy.act(
-                    obs_tensor, acting_states, starts, self.exploration_rate
+                    obs_tensor, self._last_lstm_states, starts, self.exploration_rate
                 )
             actions = actions.cpu().numpy()
-            stored = tuple(s.cpu().numpy() for s in acting_states) if self.stored_state else None
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
             self._steps_since_train += env.num_envs

@@ -57,6 +57,12 @@ LSTMStates = tuple[th.Tensor, th.Tensor]
 _LEAF_SPACES = (spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary)
 
 
+def reset_states(lstm_states: LSTMStates, episode_starts: th.Tensor) -> LSTMStates:
+    """``(h, c)`` of ``n_envs`` environments with zeros where ``episode_starts`` (float, 1 = new episode) is set."""
+    keep = (1.0 - episode_starts).view(1, -1, 1)
+    return lstm_states[0] * keep, lstm_states[1] * keep
+
+
 def check_observation_space(observation_space: spaces.Space) -> None:
     """Refuse an observation space the Q-network cannot encode.
 
@@ -442,8 +448,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         episode_starts
             ``(n_envs,)`` float, 1 where ``obs`` is the first observation of an episode.
         """
-        keep = (1.0 - episode_starts).view(1, -1, 1)
-        states = (lstm_states[0] * keep, lstm_states[1] * keep)
+        states = reset_states(lstm_states, episode_starts)
         obs = {key: value.unsqueeze(0) for key, value in as_dict(obs).items()}
         q_values, states = self.q_net(obs, states)
         return q_values[0], states
