@@ -94,11 +94,14 @@ def test_eval_subtasks_command_termination(store, tmp_path):
     assert summary["methods"]["certainty-threshold"]["all"]["episodes"] == 6
 
 
-def saved_agent(store, run):
-    from sb3_drqn import DRQN
+def saved_agent(store, run, previous_action=False):
+    from sb3_drqn import DRQN, VecPreviousAction
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     tables = check_tasks(store, some_tasks(store))
     env = SearchEnv(tables, tasks=some_tasks(store))
+    if previous_action:
+        env = VecPreviousAction(DummyVecEnv([lambda: env]))
     net = dict(pre_lstm=[16], lstm_hidden=16, value=[16], advantage=[16])
     model = DRQN("MultiInputLstmPolicy", env, policy_kwargs=dict(net_arch=net), seed=0, device="cpu")
     run.mkdir()
@@ -129,6 +132,34 @@ def test_the_trained_agent_runs_greedily_with_its_lstm_state(store, tmp_path):
             break
     assert float(rows[0]["reward"]) == reward
     assert int(rows[0]["steps"]) == steps and rows[0]["success"] == str(info["is_success"])
+
+
+def test_the_agent_is_told_the_move_that_brought_it_its_own_or_the_oracles(store, tmp_path):
+    from avos.evaluation.agent import DrqnPolicy
+    from sb3_drqn import PREVIOUS_ACTION_KEY
+
+    saved_agent(store, tmp_path / "run", previous_action=True)
+    tasks = some_tasks(store)
+    tables = check_tasks(store, tasks)
+    policy = DrqnPolicy(tmp_path / "run", tables)
+    seen = []
+    predict = policy.model.predict
+    policy.model.predict = lambda batch, *a, **k: (seen.append(batch[PREVIOUS_ACTION_KEY][0].argmax()
+                                                               if batch[PREVIOUS_ACTION_KEY].any() else -1),
+                                                   predict(batch, *a, **k))[1]  # fmt: skip
+    env = SearchEnv(tables, tasks=tasks)
+    obs, info = env.reset(options={"task": tasks[0]})
+    policy.reset(info, np.random.default_rng())
+    chosen = policy.act(obs, info)
+    image = tables.image_index(tables.scan_index(info["scan"]), info["image"])
+    reached = tables.next_pose[image * 7 : image * 7 + 7]
+    # another mover (the termination oracle) takes a legal move that the agent did not choose
+    move = next(m for m in range(1, 7) if tables.legal[image * 7 + m] and reached[m] != reached[chosen])
+    obs, *_, info = env.step(move)
+    own = policy.act(obs, info)
+    obs, *_, info = env.step(own)  # now the agent's own choice moved it
+    policy.act(obs, info)
+    assert seen == [-1, move, own]
 
 
 def test_baselines_settings_come_from_set(store, tmp_path):

@@ -53,9 +53,10 @@ def test_train_writes_a_run_and_keeps_the_best_seed(store, tmp_path):
     assert "total_steps: 400" in (run / "config.yaml").read_text()
 
 
-def test_resume_continues_the_same_run(store, tmp_path):
+@pytest.mark.parametrize("previous_action", [False, True])
+def test_resume_continues_the_same_run(store, tmp_path, previous_action):
     run = tmp_path / "run"
-    train("configs/ci.yaml", store, run, TINY + ["train.total_steps=200"], seeds=1)
+    train("configs/ci.yaml", store, run, TINY + ["train.total_steps=200", f"net.previous_action={previous_action}"])
     first = json.loads((run / "seed_0" / "done.json").read_text())
     assert first["steps"] >= 200
     (run / "seed_0" / "done.json").unlink()  # as if killed after the last checkpoint
@@ -63,6 +64,8 @@ def test_resume_continues_the_same_run(store, tmp_path):
     assert summary["seeds"][0]["steps"] >= 600
     steps = [int(r["steps"]) for r in csv.DictReader(open(run / "seed_0" / "curve.csv"))]
     assert steps == sorted(steps) and steps[-1] >= 400  # the curve goes on, it does not restart at 0
+    takes = "previous_action" in DRQN.load(run / "model.zip").observation_space.spaces
+    assert takes == previous_action  # the resumed run keeps its own config's inputs
 
 
 def test_refusals(store, tmp_path):

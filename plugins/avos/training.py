@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch as th
 from pydantic import Field
-from sb3_drqn import DRQN
+from sb3_drqn import DRQN, PREVIOUS_ACTION_KEY, VecPreviousAction
 from stable_baselines3.common.callbacks import BaseCallback
 
 from avos import AvosError
@@ -41,6 +41,7 @@ class NetSettings(Strict):
     advantage: list[int] = [1024]
     advantage_extra_key: str | None = "allowed"  # the reference code feeds the allowed actions here
     action_mask: bool = False  # mask impossible moves (the paper lets the agent learn them: -5)
+    previous_action: bool = False  # feed the last action (one-hot) in as an input (not the paper's; R2D2 does)
     input_noise: dict[str, float] = {"objects": 0.1, "view": 0.05, "crop": 0.05}
     input_dropout: dict[str, float] = {"objects": 0.1, "view": 0.1, "crop": 0.1}
 
@@ -93,10 +94,14 @@ class TrainConfig(Strict):
     train: TrainSettings = TrainSettings()
 
 
+#: NetSettings fields that are policy arguments or env wrappers, not ``net_arch`` sizes.
+NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "input_noise", "input_dropout"}
+
+
 def policy_kwargs(net: NetSettings) -> dict:
     """The DRQN policy arguments of a network config."""
     return {
-        "net_arch": net.model_dump(exclude={"advantage_extra_key", "action_mask", "input_noise", "input_dropout"}),
+        "net_arch": net.model_dump(exclude=NOT_NET_ARCH),
         "advantage_extra_key": net.advantage_extra_key,
         "action_mask_key": "allowed" if net.action_mask else None,
         "input_noise": net.input_noise,
@@ -115,9 +120,15 @@ def validation_tasks(tables, count: int, seed: int) -> list[Task]:
     return tasks
 
 
+def agent_view(env: SearchVecEnv, previous_action: bool) -> SearchVecEnv | VecPreviousAction:
+    """The env as the agent sees it: with the previous action added to the observations when it takes it."""
+    return VecPreviousAction(env) if previous_action else env
+
+
 def success_rate(model: DRQN, tables, tasks: list[Task], config: EnvConfig) -> float:
     """Greedy success rate of ``model`` on ``tasks``, all episodes stepped together (one batched forward a step)."""
     env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config)
+    env = agent_view(env, PREVIOUS_ACTION_KEY in model.observation_space.spaces)
     obs = env.reset()
     state, starts = None, np.ones(len(tasks), bool)
     ended, success = np.zeros(len(tasks), bool), np.zeros(len(tasks), bool)
@@ -254,6 +265,7 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
         th.set_num_threads(cfg.train.threads)
     env = SearchVecEnv(store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed)
     tables = env.tables
+    env = agent_view(env, cfg.net.previous_action)
     tasks = validation_tasks(tables, cfg.train.validation_tasks, seed)
     if (run / "last.zip").is_file() and (run / "replay.pkl").is_file():
         model = DRQN.load(run / "last.zip", env=env, device=cfg.train.device)

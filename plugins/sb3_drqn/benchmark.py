@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_drqn.drqn import DRQN
+from sb3_drqn.wrappers import VecPreviousAction
 
 ALGORITHMS = ("drqn", "recurrent_ppo")
 
@@ -59,6 +60,12 @@ class CartPoleNoVelocity(gym.ObservationWrapper):
 def make_cartpole_no_velocity() -> gym.Env:
     """``CartPole-v1`` (500-step limit) wrapped in :class:`CartPoleNoVelocity`."""
     return CartPoleNoVelocity(gym.make("CartPole-v1"))
+
+
+def cartpole_envs(n_envs: int, seed: int, previous_action: bool = False) -> VecEnv:
+    """``n_envs`` seeded hidden-velocity CartPoles, with the previous action observed if asked."""
+    env = make_vec_env(make_cartpole_no_velocity, n_envs=n_envs, seed=seed)
+    return VecPreviousAction(env) if previous_action else env
 
 
 def linear(start: float) -> Callable[[float], float]:
@@ -142,10 +149,11 @@ def make_model(algorithm: str, seed: int, overrides: dict[str, Any] | None = Non
         raise ValueError(f"Unknown algorithm {algorithm!r}; use one of {ALGORITHMS}.")
     settings = dict(DRQN_CARTPOLE if algorithm == "drqn" else RECURRENT_PPO_CARTPOLE)
     settings.update(overrides or {})
-    env = make_vec_env(make_cartpole_no_velocity, n_envs=settings.pop("n_envs"), seed=seed)
+    env = cartpole_envs(settings.pop("n_envs"), seed, settings.pop("previous_action", False))
+    policy = "MultiInputLstmPolicy" if isinstance(env, VecPreviousAction) else "MlpLstmPolicy"
     if algorithm == "drqn":
-        return DRQN("MlpLstmPolicy", env, seed=seed, device="cpu", **settings)
-    return RecurrentPPO("MlpLstmPolicy", env, seed=seed, device="cpu", **settings)
+        return DRQN(policy, env, seed=seed, device="cpu", **settings)
+    return RecurrentPPO(policy, env, seed=seed, device="cpu", **settings)
 
 
 class _PeriodicEvaluation(BaseCallback):
@@ -212,7 +220,8 @@ def run(
         Called with (steps, mean reward) after every evaluation (for progress display).
     """
     model = make_model(algorithm, seed, overrides)
-    eval_env = make_vec_env(make_cartpole_no_velocity, n_envs=1, seed=seed + 10_000)
+    previous_action = isinstance(model.get_env(), VecPreviousAction)
+    eval_env = cartpole_envs(1, seed + 10_000, previous_action)
     evaluation = _PeriodicEvaluation(eval_env, eval_every, eval_episodes, on_eval)
     start = time.perf_counter()
     model.learn(total_timesteps, callback=evaluation)
@@ -220,7 +229,7 @@ def run(
     solved_at = next((steps for steps, mean in evaluation.curve if mean >= threshold), None)
     best_step, _ = max(evaluation.curve, key=lambda point: point[1])
     model.policy.load_state_dict(evaluation.best_weights)
-    test_env = make_vec_env(make_cartpole_no_velocity, n_envs=1, seed=seed + 20_000)
+    test_env = cartpole_envs(1, seed + 20_000, previous_action)
     best_mean, best_std = evaluate_policy(model, test_env, n_eval_episodes=eval_episodes, deterministic=True)
     return RunResult(
         algorithm,

@@ -9,14 +9,16 @@ import numpy as np
 
 from avos import AvosError
 from avos.env import SearchTables
-from avos.env.rules import DECLARE
+from avos.env.rules import DECLARE, NUM_ACTIONS
 
 
 class DrqnPolicy:
     """Greedy actions of the DRQN saved in ``RUN/model.zip``, its LSTM state carried through the episode.
 
     ``wants_to_declare`` feeds the observation through the network too (the state moves on) and is true
-    when the greedy action is ``declare``.
+    when the greedy action is ``declare``. An agent trained with its previous action as an input
+    (``net.previous_action``) gets the move that brought the robot to its pose: its own choice, or the oracle's
+    in the termination protocol.
 
     Parameters
     ----------
@@ -28,6 +30,7 @@ class DrqnPolicy:
 
     def __init__(self, run: Path, tables: SearchTables):
         from sb3_drqn import DRQN  # torch loads only when the agent is evaluated
+        from sb3_drqn.wrappers import PREVIOUS_ACTION_KEY, one_hot
 
         path = Path(run) / "model.zip"
         if not path.is_file():
@@ -51,19 +54,39 @@ class DrqnPolicy:
                 f"{tables.embedding_dim}; evaluate on a store built with the model's embedding model."
             )
         self._dtypes = {key: space[key].dtype for key in space.spaces}
-        self._state = None
-        self._start = True
+        self._tables = tables
+        self._previous_key = PREVIOUS_ACTION_KEY if PREVIOUS_ACTION_KEY in space.spaces else None
+        self._one_hot = one_hot
+        self.reset({}, np.random.default_rng())
 
     def reset(self, info: dict, rng: np.random.Generator) -> None:
         self._state, self._start = None, True
+        self._pose, self._chosen = -1, -1  # the pose it last acted at, and the action it chose there
+
+    def _pose_of(self, info: dict) -> int:
+        return self._tables.image_index(self._tables.scan_index(info["scan"]), info["image"])
+
+    def _previous_action(self, pose: int) -> int:
+        """The move from the last pose to ``pose``: the chosen one if it leads there, else the one that does."""
+        if self._start:
+            return -1
+        reached = self._tables.next_pose[self._pose * NUM_ACTIONS : (self._pose + 1) * NUM_ACTIONS]
+        if reached[self._chosen] == pose:
+            return self._chosen
+        return int(np.flatnonzero(reached == pose)[0])
 
     def act(self, obs: dict, info: dict) -> int:
         batch = {key: np.asarray(value, dtype=self._dtypes[key])[None] for key, value in obs.items()}
+        if self._previous_key is not None:
+            pose = self._pose_of(info)
+            batch[self._previous_key] = self._one_hot(np.array([self._previous_action(pose)]), NUM_ACTIONS, 1)
+            self._pose = pose
         action, self._state = self.model.predict(
             batch, self._state, episode_start=np.array([self._start]), deterministic=True
         )
         self._start = False
-        return int(np.asarray(action).reshape(-1)[0])
+        self._chosen = int(np.asarray(action).reshape(-1)[0])
+        return self._chosen
 
     def wants_to_declare(self, obs: dict, info: dict) -> bool:
         return self.act(obs, info) == DECLARE
