@@ -2,6 +2,13 @@
 # - discount 0.95 (the paper: 1.0). With 1.0 and a step cost of -2 over 125 steps, a wrong declaration (-50) is
 #   worth more than searching on, and a young agent learns to declare at once; 0.95 makes searching worth it.
 # - impossible moves masked (the paper lets the agent learn their -5), n-step returns, a larger learning rate.
+# - the previous action is an input (R2D2 does this): without it the greedy agent settles into undoing its last
+#   move (left, right, left, ...) and never leaves the start; with it, 400k steps on the small world's
+#   selective-search store reached validation .44 instead of .29, and new-apartment test success .26 instead of .05.
+# - crop dropout 0.5 (the paper: 0.1) and 70% successful episodes per batch (the paper: 50%). Agents trained on the
+#   training objects saw the test target in 83% of hard-scan episodes but declared in 10%: the crop embedding of an
+#   object never searched for is unlike any seen, and successes are rare in replay. Leaning less on the crop and
+#   replaying more successes makes the agent declare on test objects (see the README for how this was chosen).
 net:
   branches: {objects: [128], view: [64], crop: [64]}
   row_mlp: {objects: [32]}  # one MLP for all 33 rows, pooled: what it learns of the target row holds for unseen objects
@@ -13,8 +20,9 @@ net:
   advantage: [64]
   advantage_extra_key: allowed
   action_mask: true
+  previous_action: true
   input_noise: {objects: 0.1, view: 0.05, crop: 0.05}
-  input_dropout: {objects: 0.1, view: 0.1, crop: 0.1}
+  input_dropout: {objects: 0.1, view: 0.1, crop: 0.5}
 drqn:
   learning_rate: 5.0e-4
   buffer_size: 3000
@@ -22,7 +30,7 @@ drqn:
   batch_size: 16
   sampler: tail
   max_len: 30
-  success_fraction: 0.5
+  success_fraction: 0.7
   gamma: 0.95
   n_steps: 3
   train_freq: 8
@@ -37,5 +45,5 @@ train:
   n_envs: 16
   threads: 1
   validation_tasks: 100
-  validate_every: 25000
-  checkpoint_every: 25000
+  validate_every: 20000
+  checkpoint_every: 20000

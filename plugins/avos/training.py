@@ -56,6 +56,7 @@ class DRQNSettings(Strict):
     sampler: str = "tail"
     max_len: int = 30
     burn_in: int = 0
+    stored_state: bool = False  # replay from the LSTM state stored while acting (R2D2), not from zeros
     success_fraction: float | None = 0.5
     gamma: float = 1.0
     train_freq: int = 25
