@@ -83,7 +83,8 @@ def linear(start: float) -> Callable[[float], float]:
 #: the greedy policy swings by 150-300 between evaluations: it keeps the pole up and lets the cart drift off the
 #: track. Whole episodes from a zero state, a 0.995 or 0.997 discount, 5- or 10-step returns, a lower learning
 #: rate, a 128-unit LSTM, inputs scaled ×5 and RL-Zoo-DQN-style bursts of updates against a fixed target did no
-#: better over 35k-100k steps.
+#: better over 35k-100k steps; nor did the previous action as an input (``overrides={"previous_action": True}``:
+#: best checkpoint 261 at 100k).
 DRQN_CARTPOLE: dict[str, Any] = dict(
     n_envs=8,
     learning_rate=linear(1e-3),
@@ -144,7 +145,11 @@ class RunResult:
 
 
 def make_model(algorithm: str, seed: int, overrides: dict[str, Any] | None = None) -> BaseAlgorithm:
-    """A fresh DRQN or RecurrentPPO with the benchmark's settings (``overrides`` replace some of them)."""
+    """A fresh DRQN or RecurrentPPO with the benchmark's settings (``overrides`` replace some of them).
+
+    Besides the algorithm's arguments, the settings hold ``n_envs`` and, optionally, ``previous_action`` (wrap the
+    envs in :class:`~sb3_drqn.wrappers.VecPreviousAction`).
+    """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"Unknown algorithm {algorithm!r}; use one of {ALGORITHMS}.")
     settings = dict(DRQN_CARTPOLE if algorithm == "drqn" else RECURRENT_PPO_CARTPOLE)
