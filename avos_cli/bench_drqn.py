@@ -10,6 +10,17 @@ from rich.table import Table
 from avos_cli.console import console, progress
 
 
+def _run_reporting(algorithm: str, steps: int, seed: int, eval_every: int, episodes: int, index: int, channel):
+    """One benchmark run (one torch thread), each evaluation put as ``(index, steps, mean)`` on ``channel``."""
+    import torch
+    from sb3_drqn.benchmark import run
+
+    torch.set_num_threads(1)
+    return run(
+        algorithm, steps, seed, eval_every, episodes, on_eval=lambda done, mean: channel.put((index, done, mean))
+    )
+
+
 def drqn_cartpole(
     steps: int = typer.Option(
         100_000, help="Environment steps each algorithm trains for (RL Zoo's RecurrentPPO budget)."
@@ -17,23 +28,24 @@ def drqn_cartpole(
     seed: list[int] = typer.Option([0], help="Seed (repeat the option for several); both algorithms get each."),
     eval_every: int = typer.Option(5_000, help="Evaluate every this many steps."),
     episodes: int = typer.Option(20, help="Greedy episodes per evaluation."),
+    workers: int = typer.Option(1, help="Runs at once, one process and one torch thread each."),
 ) -> None:
     """Train DRQN and sb3-contrib's RecurrentPPO on the same budget and seeds; print rewards and times."""
-    import torch
-    from sb3_drqn.benchmark import ALGORITHMS, run
+    from avos.parallel import progress_channel, run_units
+    from sb3_drqn.benchmark import ALGORITHMS
 
-    torch.set_num_threads(1)
-    results = []
+    pairs = [(algorithm, s) for s in seed for algorithm in ALGORITHMS]
     load_before = os.getloadavg()[0]
     with progress() as bar:
-        for s in seed:
-            for algorithm in ALGORITHMS:
-                task = bar.add_task(f"{algorithm} seed {s}", total=steps, status="")
+        tasks = [bar.add_task(f"{algorithm} seed {s}", total=steps, status="") for algorithm, s in pairs]
 
-                def show(done: int, mean: float, task=task) -> None:
-                    bar.update(task, completed=done, status=f"mean reward {mean:.0f}")
+        def show(index: int, done: int, mean: float) -> None:
+            bar.update(tasks[index], completed=done, status=f"mean reward {mean:.0f}")
 
-                results.append(run(algorithm, steps, s, eval_every, episodes, on_eval=show))
+        with progress_channel(show, workers) as channel:
+            units = [(a, steps, s, eval_every, episodes, i, channel) for i, (a, s) in enumerate(pairs)]
+            by_index = dict(run_units(_run_reporting, units, workers))
+    results = [by_index[i] for i in range(len(pairs))]
     title = f"CartPole-v1 without velocities, {steps} steps, greedy means over {episodes} episodes"
     table = Table(title=title)
     columns = ("algorithm", "seed", "steps", "≥450 at step", "final eval", "best eval (step)", "best model", "train s")
@@ -52,7 +64,8 @@ def drqn_cartpole(
     console.print(table)
     console.print(
         f"evaluations every {eval_every} steps; 'best model': the checkpoint of the best evaluation, evaluated "
-        f"again on {episodes} new episodes; train s: wall time without evaluations, 1 torch thread; "
+        f"again on {episodes} new episodes; train s: wall time without evaluations, 1 torch thread, "
+        f"{workers} run(s) at once; "
         f"load average {load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
     )
 

@@ -18,6 +18,7 @@ def train_command(
     set_: list[str] = typer.Option(None, "--set", help="Override a config key, e.g. --set train.total_steps=1000."),
     seeds: int = typer.Option(1, help="Train this many seeds; keep the best on training tasks (the paper: 3)."),
     resume: Path = typer.Option(None, "--resume", help="Continue the run in this folder from its checkpoints."),
+    workers: int = typer.Option(1, help="Seeds trained at once, one process each (quick config: 1 per core)."),
 ) -> None:
     """Train the recurrent dueling DQN on the training split, validating on training-scan tasks."""
     run = resume or out
@@ -34,7 +35,7 @@ def train_command(
                       f"ε {p['eps']:.3f}")  # fmt: skip
             bar.update(tasks[seed], completed=p["steps"], status=status)
 
-        summary = train(config, store, run, set_, seeds, resume is not None, update)
+        summary = train(config, store, run, set_, seeds, resume is not None, update, workers)
     for r in summary["seeds"]:
         console.print(
             f"  seed {r['seed']}: {r['steps']} steps in {r['minutes']:.1f} min, training-task success "

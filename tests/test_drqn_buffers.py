@@ -109,15 +109,35 @@ def test_window_sampler_burn_in_is_not_trained_on():
         mask = batch.loss_mask.numpy()
         for b in range(4):
             first_trained = int(np.argmax(mask[:, b]))
-            start = int(obs[0, b])
+            n_trained = int(mask[:, b].sum())
+            start = int(obs[0, b])  # the first replayed step
             assert not mask[:first_trained, b].any()  # burn-in steps: replayed, not trained on
-            assert mask[first_trained : first_trained + 10, b].all() and mask[:, b].sum() == 10
-            # burn-in is only shortened at the episode start: the window starts at step first_trained + start
-            assert start == 0 or first_trained == 5
+            assert 1 <= n_trained <= 10 and mask[first_trained : first_trained + n_trained, b].all()
+            # burn-in is only shortened at the episode start; a window is only shortened at the episode's ends
+            assert first_trained == min(5, start + first_trained)
+            first_step = start + first_trained
+            assert n_trained == 10 or first_step == 0 or first_step + n_trained == 50
         # each trained step bootstraps n = 3 steps later, inside the same sequence
         index = batch.bootstrap_index.numpy()
         rows, cols = np.nonzero(mask)
         assert np.all(obs[index[rows, cols], cols] == np.minimum(obs[rows, cols] + 3, 50))
+
+
+def test_window_sampler_trains_on_every_step_equally_often():
+    buffer = EpisodeReplayBuffer(OBS_SPACE, ACTIONS, capacity=50, seed=5)
+    fill(buffer, [3], success=True)  # marked apart: the short episode's steps are counted separately
+    fill(buffer, [60])
+    counts = np.zeros(63)
+    for _ in range(500):
+        batch = buffer.sample(16, "window", max_len=10, burn_in=4)
+        obs = batch.observations[..., 0].numpy()[batch.loss_mask.numpy()]
+        short = obs >= SUCCESS_MARK
+        np.add.at(counts, (obs[short] - SUCCESS_MARK).astype(int), 1)
+        np.add.at(counts, 3 + obs[~short].astype(int), 1)
+    # 12 + 69 windows of 10 overlap the two episodes, each drawn with chance 1/81; every step lies in 10 of them
+    expected = 500 * 16 * 10 / 81
+    # the three steps of the short episode, the first and the last of the long one, and all between
+    assert np.all(np.abs(counts / expected - 1) < 0.15), counts / expected
 
 
 def test_episode_sampler_pads_whole_episodes():

@@ -1,14 +1,20 @@
-"""`avos bench drqn-cartpole` end to end on a tiny budget."""
+"""`avos bench drqn-cartpole` end to end on a tiny budget, in this process and in workers."""
 
+import pytest
 from typer.testing import CliRunner
 
 from avos_cli.main import app
 
 
-def test_bench_drqn_cartpole_prints_both_algorithms():
-    result = CliRunner().invoke(
-        app, ["bench", "drqn-cartpole", "--steps", "256", "--eval-every", "256", "--episodes", "2"]
-    )
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_bench_drqn_cartpole_prints_both_algorithms_for_each_seed(workers):
+    args = ["bench", "drqn-cartpole", "--steps", "256", "--eval-every", "256", "--episodes", "2"]
+    result = CliRunner().invoke(app, args + ["--seed", "0", "--seed", "1", "--workers", workers])
     assert result.exit_code == 0, result.output
-    rows = [line for line in result.output.splitlines() if "│ 0    │ 256" in line]
-    assert [row.split("│")[1].strip() for row in rows] == ["drqn", "recurrent_ppo"]
+    rows = [line.split("│") for line in result.output.splitlines() if "│ 256" in line]
+    assert [(row[1].strip(), row[2].strip()) for row in rows] == [
+        ("drqn", "0"),
+        ("recurrent_ppo", "0"),
+        ("drqn", "1"),
+        ("recurrent_ppo", "1"),
+    ]

@@ -53,6 +53,18 @@ def test_train_writes_a_run_and_keeps_the_best_seed(store, tmp_path):
     assert "total_steps: 400" in (run / "config.yaml").read_text()
 
 
+def test_seeds_trained_at_once_are_the_seeds_trained_in_turn(store, tmp_path):
+    progress, short = set(), TINY + ["train.total_steps=200"]
+    at_once = train("configs/ci.yaml", store, tmp_path / "at_once", short, seeds=2, workers=2,
+                    on_progress=lambda seed, p: progress.add((seed, p["steps"])))  # fmt: skip
+    in_turn = train("configs/ci.yaml", store, tmp_path / "in_turn", short, seeds=2)
+    assert [r["seed"] for r in at_once["seeds"]] == [0, 1] and at_once["kept_seed"] == in_turn["kept_seed"]
+    for seed in (0, 1):
+        curves = [(tmp_path / run / f"seed_{seed}" / "curve.csv").read_text() for run in ("at_once", "in_turn")]
+        assert curves[0] == curves[1]
+    assert {seed for seed, _ in progress} == {0, 1} and max(steps for _, steps in progress) >= 200  # relayed
+
+
 @pytest.mark.parametrize("previous_action", [False, True])
 def test_resume_continues_the_same_run(store, tmp_path, previous_action):
     run = tmp_path / "run"

@@ -25,6 +25,7 @@ from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
 from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
+from avos.parallel import progress_channel, run_units
 from avos.store import open_store
 
 
@@ -293,6 +294,11 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     return result
 
 
+def _train_seed_reporting(cfg: TrainConfig, store: str | Path, run: Path, seed: int, channel) -> dict:
+    """:func:`train_seed`, its progress put as ``(seed, progress)`` on ``channel`` (a queue, or None)."""
+    return train_seed(cfg, store, run, seed, (lambda p: channel.put((seed, p))) if channel is not None else None)
+
+
 def train(
     config: str | Path | None,
     store: str | Path,
@@ -301,6 +307,7 @@ def train(
     seeds: int = 1,
     resume: bool = False,
     on_progress: Callable[[int, dict], None] | None = None,
+    workers: int = 1,
 ) -> dict:
     """Train ``seeds`` agents and keep the one with the best training-task success (the paper's protocol).
 
@@ -320,6 +327,9 @@ def train(
         Continue the run in ``out`` from its checkpoints.
     on_progress
         Called with (seed, {"steps", "success", "loss", "eps", "validation"}) as training goes.
+    workers
+        Seeds trained at once, one process each (1: one after another in this process). Each seed is the same
+        agent either way; with ``train.threads: 1`` (the quick config) two workers fit two cores.
     """
     out = Path(out)
     if resume:
@@ -337,11 +347,10 @@ def train(
         write_json_atomic(
             out / "run.json", {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals}
         )
-    results = []
-    for k in range(seeds):
-        seed = cfg.train.seed + k
-        callback = (lambda p, s=seed: on_progress(s, p)) if on_progress else None
-        results.append(train_seed(cfg, store, out / f"seed_{seed}", seed, callback))
+    with progress_channel(on_progress, workers if seeds > 1 else 1) as channel:
+        units = [(cfg, store, out / f"seed_{cfg.train.seed + k}", cfg.train.seed + k, channel) for k in range(seeds)]
+        by_index = dict(run_units(_train_seed_reporting, units, workers))
+    results = [by_index[k] for k in range(seeds)]
     best = max(results, key=lambda r: r["training_task_success"])
     shutil.copyfile(out / f"seed_{best['seed']}" / "best.zip", out / "model.zip")
     summary = {"kept_seed": best["seed"], "seeds": results}

@@ -13,8 +13,12 @@ zeros. The state is stored once per step, float32, 2 × layers × hidden numbers
 Samplers (each sequence starts from a zero LSTM state, or from its stored state):
 
 - ``tail``: the last L steps of each episode, L uniform in 1..max_len, one L per batch (the paper's).
-- ``window``: max_len consecutive steps at a uniform start, preceded by up to ``burn_in`` steps that only warm
-  up the LSTM state and are not trained on (R2D2-style).
+- ``window``: up to max_len consecutive steps, preceded by up to ``burn_in`` steps that only warm up the LSTM
+  state and are not trained on (R2D2-style). Every stored step is equally likely to be trained on, the first
+  and the last of an episode too: an episode is drawn in proportion to the number of max_len-windows that
+  overlap it (length + max_len - 1), the window uniformly among those, clipped at the episode's ends. (With
+  episodes drawn uniformly and windows kept inside them, a long episode's last step, where a failure is
+  learnt, would be trained on max_len times less often than its middle steps.)
 - ``episode``: whole episodes.
 
 Sequences are padded at their end to a common length; ``loss_mask`` is True exactly on the trained steps.
@@ -229,7 +233,7 @@ class EpisodeReplayBuffer:
             return self.sizes()[1:]
         return self.sizes()
 
-    def _draw_episodes(self, batch_size: int) -> list[Episode]:
+    def _draw_episodes(self, batch_size: int, sampler: str, max_len: int) -> list[Episode]:
         if self.success_fraction is None:
             counts = [batch_size]
         else:
@@ -237,8 +241,14 @@ class EpisodeReplayBuffer:
             counts = [n_success, batch_size - n_success]
         episodes = []
         for memory, count in zip(self.memories, counts, strict=True):
-            if count:
-                episodes += [memory[j] for j in self.rng.integers(len(memory), size=count)]
+            if not count:
+                continue
+            if sampler == "window":
+                windows = np.array([e.length for e in memory], np.float64) + max_len - 1
+                drawn = self.rng.choice(len(memory), size=count, p=windows / windows.sum())
+            else:
+                drawn = self.rng.integers(len(memory), size=count)
+            episodes += [memory[j] for j in drawn]
         return episodes
 
     def _segments(
@@ -251,8 +261,9 @@ class EpisodeReplayBuffer:
         if sampler == "window":
             segments = []
             for e in episodes:
-                start = int(self.rng.integers(0, max(e.length - max_len, 0) + 1))
-                segments.append((e, max(0, start - burn_in), start, min(start + max_len, e.length)))
+                start = int(self.rng.integers(1 - max_len, e.length))  # any window overlapping the episode
+                begin, end = max(start, 0), min(start + max_len, e.length)
+                segments.append((e, max(0, begin - burn_in), begin, end))
             return segments
         if sampler == "episode":
             return [(e, 0, 0, e.length) for e in episodes]
@@ -275,7 +286,7 @@ class EpisodeReplayBuffer:
         sampler
             ``tail``, ``window`` or ``episode`` (see the module docstring).
         max_len
-            Longest tail (``tail``) or trained window length (``window``); unused by ``episode``.
+            Longest tail (``tail``) or window (``window``); unused by ``episode``.
         burn_in
             Steps replayed before a window without training on them (``window`` only).
         device
@@ -283,7 +294,7 @@ class EpisodeReplayBuffer:
         """
         if not self.ready():
             raise RuntimeError(f"The replay holds {self.sizes()} episodes; it needs {self.min_episodes} per memory.")
-        segments = self._segments(self._draw_episodes(batch_size), sampler, max_len, burn_in)
+        segments = self._segments(self._draw_episodes(batch_size, sampler, max_len), sampler, max_len, burn_in)
         # A sequence spans its replayed steps and the observations its last trained steps bootstrap from.
         spans = [min(end - 1 + self.n_steps, e.length) - first + 1 for e, first, _, end in segments]
         seq_len = max(spans)

@@ -54,8 +54,9 @@ class DRQN(OffPolicyAlgorithm):
     batch_size
         Sequences per gradient step (the paper: 16).
     sampler, max_len, burn_in
-        How sequences are drawn: ``tail`` (the paper's, L uniform in 1..max_len), ``window`` (max_len steps
-        after up to ``burn_in`` untrained steps) or ``episode``; see :mod:`sb3_drqn.buffers`.
+        How sequences are drawn: ``tail`` (the paper's, L uniform in 1..max_len), ``window`` (up to max_len
+        steps after up to ``burn_in`` untrained steps, every stored step equally often) or ``episode``; see
+        :mod:`sb3_drqn.buffers`.
     stored_state
         Store the acting LSTM state with every step and replay each sequence from the stored state of its first
         step (online and target network alike), R2D2-style; False replays from zeros.
