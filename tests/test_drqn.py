@@ -349,11 +349,18 @@ def test_paper_sized_network_runs_an_update():
     assert model._n_updates == 1
 
 
-@pytest.mark.slow  # about 10 minutes on one shared core
+def test_a_benchmark_run_can_stop_at_the_first_evaluation_reaching_the_threshold():
+    result = run("drqn", 3000, seed=0, eval_every=1000, eval_episodes=2, threshold=15, stop_when_solved=True)
+    assert result.steps == result.solved_at == result.curve[-1][0] < 3000
+    assert all(mean < 15 for _, mean in result.curve[:-1]) and result.curve[-1][1] >= 15
+
+
+@pytest.mark.slow  # about 6 minutes on one core: seed 0 first reaches 450 at 60k steps
 def test_solves_cartpole_without_velocities():
-    # the benchmark's DRQN settings (DRQN_CARTPOLE), budget and evaluations (avos bench drqn-cartpole): the best
-    # checkpoint by the periodic evaluations, evaluated again on 20 new greedy episodes
-    result = run("drqn", BUDGET, seed=0, eval_every=EVAL_EVERY, eval_episodes=20)
+    # the benchmark's DRQN settings (DRQN_CARTPOLE), budget and evaluations (avos bench drqn-cartpole), stopped at
+    # the first evaluation reaching 450; that checkpoint, evaluated again on 20 new greedy episodes, must hold
+    result = run("drqn", BUDGET, seed=0, eval_every=EVAL_EVERY, eval_episodes=20, stop_when_solved=True)
+    assert result.solved_at is not None and result.steps == result.solved_at <= BUDGET, result
     assert result.best_reward >= 450, result
 
 

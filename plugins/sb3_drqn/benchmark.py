@@ -165,9 +165,17 @@ class _PeriodicEvaluation(BaseCallback):
     """Evaluate the greedy policy whenever training passes a multiple of ``every`` steps, and at the end;
     keep a copy of the policy's weights at the best evaluation."""
 
-    def __init__(self, eval_env: VecEnv, every: int, episodes: int, on_eval: Callable[[int, float], None] | None):
+    def __init__(
+        self,
+        eval_env: VecEnv,
+        every: int,
+        episodes: int,
+        on_eval: Callable[[int, float], None] | None,
+        stop_at: float | None = None,
+    ):
         super().__init__()
         self.eval_env, self.every, self.episodes, self.on_eval = eval_env, every, episodes, on_eval
+        self.stop_at = stop_at  # end training at the first evaluation reaching this mean, if set
         self.curve: list[tuple[int, float]] = []
         self.best_weights: dict[str, Any] | None = None
         self.seconds = 0.0  # time spent evaluating, left out of the training time
@@ -187,6 +195,7 @@ class _PeriodicEvaluation(BaseCallback):
         if self.num_timesteps >= self._next:
             self._next += self.every
             self._evaluate()
+            return self.stop_at is None or self.curve[-1][1] < self.stop_at
         return True
 
     def _on_training_end(self) -> None:
@@ -203,6 +212,7 @@ def run(
     threshold: float = 450.0,
     overrides: dict[str, Any] | None = None,
     on_eval: Callable[[int, float], None] | None = None,
+    stop_when_solved: bool = False,
 ) -> RunResult:
     """Train one algorithm on hidden-velocity CartPole, evaluating every ``eval_every`` steps and at the end.
 
@@ -223,11 +233,16 @@ def run(
         Settings replacing those of :data:`DRQN_CARTPOLE` / :data:`RECURRENT_PPO_CARTPOLE`.
     on_eval
         Called with (steps, mean reward) after every evaluation (for progress display).
+    stop_when_solved
+        End training at the first evaluation reaching ``threshold`` (the schedules still span
+        ``total_timesteps``, so the run up to there is the same as without stopping).
     """
     model = make_model(algorithm, seed, overrides)
     previous_action = isinstance(model.get_env(), VecPreviousAction)
     eval_env = cartpole_envs(1, seed + 10_000, previous_action)
-    evaluation = _PeriodicEvaluation(eval_env, eval_every, eval_episodes, on_eval)
+    evaluation = _PeriodicEvaluation(
+        eval_env, eval_every, eval_episodes, on_eval, threshold if stop_when_solved else None
+    )
     start = time.perf_counter()
     model.learn(total_timesteps, callback=evaluation)
     train_seconds = time.perf_counter() - start - evaluation.seconds
