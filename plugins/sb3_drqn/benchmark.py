@@ -77,14 +77,15 @@ def linear(start: float) -> Callable[[float], float]:
     return schedule
 
 
-#: DRQN settings for this task (the benchmark's and the slow test's), from 100k-step runs of seed 0: R2D2-style
-#: windows of 40 trained steps after a 20-step burn-in, replayed from the LSTM state stored while acting, 3-step
-#: Double DQN targets, a soft target update. Seed 0's best checkpoint (45k steps) scores 476 on new episodes, but
-#: the greedy policy swings by 150-300 between evaluations: it keeps the pole up and lets the cart drift off the
-#: track. Whole episodes from a zero state, a 0.995 or 0.997 discount, 5- or 10-step returns, a lower learning
-#: rate, a 128-unit LSTM, inputs scaled ×5 and RL-Zoo-DQN-style bursts of updates against a fixed target did no
-#: better over 35k-100k steps; nor did the previous action as an input (``overrides={"previous_action": True}``:
-#: best checkpoint 261 at 100k).
+#: DRQN settings for this task (the benchmark's and the slow test's): R2D2-style windows of up to 40 trained steps
+#: after a 20-step burn-in, replayed from the LSTM state stored while acting, 3-step Double DQN targets, a soft
+#: target update. With these, seeds 0, 1 and 2 first reach 450 at 60k, 70k and 65k steps, and each one's best
+#: checkpoint scores 500 on new episodes. What made it reliable is the window sampler training on every step
+#: equally often: when episodes were drawn uniformly and windows kept inside them, an episode's last steps (where
+#: the cart runs off the track) were trained on up to 40 times less often than its middle, and the greedy policy
+#: swung by 150-300 between evaluations (seed 0's best 476, seeds 1 and 2 at most 290). Whole episodes from a
+#: zero state, a 0.995 or 0.997 discount, 5- or 10-step returns, a lower learning rate, a 128-unit LSTM, inputs
+#: scaled ×5, RL-Zoo-DQN-style bursts of updates and the previous action as an input did not help then.
 DRQN_CARTPOLE: dict[str, Any] = dict(
     n_envs=8,
     learning_rate=linear(1e-3),
