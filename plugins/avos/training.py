@@ -347,7 +347,8 @@ def train(
         write_json_atomic(
             out / "run.json", {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals}
         )
-    with progress_channel(on_progress, workers if seeds > 1 else 1) as channel:
+    workers = min(workers, seeds)  # one seed trains in this process, like workers=1
+    with progress_channel(on_progress, workers) as channel:
         units = [(cfg, store, out / f"seed_{cfg.train.seed + k}", cfg.train.seed + k, channel) for k in range(seeds)]
         by_index = dict(run_units(_train_seed_reporting, units, workers))
     results = [by_index[k] for k in range(seeds)]
