@@ -10,15 +10,13 @@ from rich.table import Table
 from avos_cli.console import console, progress
 
 
-def _run_reporting(algorithm: str, steps: int, seed: int, eval_every: int, episodes: int, index: int, channel):
-    """One benchmark run (one torch thread), each evaluation put as ``(index, steps, mean)`` on ``channel``."""
+def _run_one_thread(algorithm: str, steps: int, seed: int, eval_every: int, episodes: int, on_eval):
+    """One benchmark run with one torch thread (in this process or a worker)."""
     import torch
     from sb3_drqn.benchmark import run
 
     torch.set_num_threads(1)
-    return run(
-        algorithm, steps, seed, eval_every, episodes, on_eval=lambda done, mean: channel.put((index, done, mean))
-    )
+    return run(algorithm, steps, seed, eval_every, episodes, on_eval=on_eval)
 
 
 def drqn_cartpole(
@@ -42,9 +40,9 @@ def drqn_cartpole(
         def show(index: int, done: int, mean: float) -> None:
             bar.update(tasks[index], completed=done, status=f"mean reward {mean:.0f}")
 
-        with progress_channel(show, workers) as channel:
-            units = [(a, steps, s, eval_every, episodes, i, channel) for i, (a, s) in enumerate(pairs)]
-            by_index = dict(run_units(_run_reporting, units, workers))
+        with progress_channel(show, workers) as reporter:
+            units = [(a, steps, s, eval_every, episodes, reporter(i)) for i, (a, s) in enumerate(pairs)]
+            by_index = dict(run_units(_run_one_thread, units, workers))
     results = [by_index[i] for i in range(len(pairs))]
     title = f"CartPole-v1 without velocities, {steps} steps, greedy means over {episodes} episodes"
     table = Table(title=title)

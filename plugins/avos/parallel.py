@@ -6,6 +6,7 @@ Local worker processes by default; ``workers=1`` runs in this process (easy to d
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 import threading
 from collections.abc import Callable, Iterable, Iterator
@@ -40,14 +41,14 @@ def run_units(fn: Callable[..., T], units: Iterable[tuple[Any, ...]], workers: i
             yield futures[future], future.result()
 
 
-class _Direct:
-    """A channel that hands each item straight to the callback (units run in this process)."""
+class _Reporter:
+    """One unit's progress callback across processes: ``reporter(*args)`` puts ``(key, *args)`` on the queue."""
 
-    def __init__(self, on_progress: Callable[..., None]):
-        self.on_progress = on_progress
+    def __init__(self, queue, key: Any):
+        self.queue, self.key = queue, key
 
-    def put(self, item: tuple[Any, ...]) -> None:
-        self.on_progress(*item)
+    def __call__(self, *args: Any) -> None:
+        self.queue.put((self.key, *args))
 
 
 def _relay(queue, on_progress: Callable[..., None]) -> None:
@@ -57,27 +58,29 @@ def _relay(queue, on_progress: Callable[..., None]) -> None:
 
 
 @contextmanager
-def progress_channel(on_progress: Callable[..., None] | None, workers: int) -> Iterator[Any]:
-    """A picklable channel for :func:`run_units`' units to report progress on: ``channel.put(tuple)`` calls
-    ``on_progress(*tuple)`` in this process.
+def progress_channel(
+    on_progress: Callable[..., None] | None, workers: int
+) -> Iterator[Callable[[Any], Callable[..., None] | None]]:
+    """Progress callbacks for :func:`run_units`' units: ``reporter(key)`` is a picklable callback whose
+    ``callback(*args)`` calls ``on_progress(key, *args)`` in this process.
 
     Parameters
     ----------
     on_progress
-        The callback (None: the channel is None, and units report nothing).
+        The callback (None: every ``reporter(key)`` is None, and units report nothing).
     workers
-        As given to :func:`run_units`: above 1, the channel is a managed queue that a thread of this process
-        relays from; 1, a direct call.
+        As given to :func:`run_units`: above 1, the callbacks put on a managed queue that a thread of this
+        process relays from; 1, they call ``on_progress`` directly.
     """
     if on_progress is None or workers <= 1:
-        yield None if on_progress is None else _Direct(on_progress)
+        yield lambda key: None if on_progress is None else functools.partial(on_progress, key)
         return
     manager = mp.get_context("spawn").Manager()
     queue = manager.Queue()
     relay = threading.Thread(target=_relay, args=(queue, on_progress), daemon=True)
     relay.start()
     try:
-        yield queue
+        yield lambda key: _Reporter(queue, key)
     finally:
         queue.put(None)
         relay.join()

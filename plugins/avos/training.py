@@ -294,11 +294,6 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     return result
 
 
-def _train_seed_reporting(cfg: TrainConfig, store: str | Path, run: Path, seed: int, channel) -> dict:
-    """:func:`train_seed`, its progress put as ``(seed, progress)`` on ``channel`` (a queue, or None)."""
-    return train_seed(cfg, store, run, seed, (lambda p: channel.put((seed, p))) if channel is not None else None)
-
-
 def train(
     config: str | Path | None,
     store: str | Path,
@@ -348,9 +343,10 @@ def train(
             out / "run.json", {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals}
         )
     workers = min(workers, seeds)  # one seed trains in this process, like workers=1
-    with progress_channel(on_progress, workers) as channel:
-        units = [(cfg, store, out / f"seed_{cfg.train.seed + k}", cfg.train.seed + k, channel) for k in range(seeds)]
-        by_index = dict(run_units(_train_seed_reporting, units, workers))
+    seed_list = [cfg.train.seed + k for k in range(seeds)]
+    with progress_channel(on_progress, workers) as reporter:
+        units = [(cfg, store, out / f"seed_{seed}", seed, reporter(seed)) for seed in seed_list]
+        by_index = dict(run_units(train_seed, units, workers))
     results = [by_index[k] for k in range(seeds)]
     best = max(results, key=lambda r: r["training_task_success"])
     shutil.copyfile(out / f"seed_{best['seed']}" / "best.zip", out / "model.zip")
