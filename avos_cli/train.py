@@ -1,26 +1,35 @@
-"""`avos train`: the DRQN agent on the search task."""
+"""`avos train`, `avos curve` and `avos bench learn`: the agent (DRQN or PQN) on the search task."""
 
 from __future__ import annotations
 
+import os
+import statistics
 from pathlib import Path
 
 import typer
 from avos import AvosError
 from avos.training import plot_learning_curve, train
+from rich.table import Table
 
+from avos_cli import CONFIGS
 from avos_cli.console import console, progress
 
 
 def train_command(
-    store: Path = typer.Option(..., "--store", help="Feature store from `avos cache-features` (one proposal type)."),
+    store: Path = typer.Option(
+        None, "--store", help="Feature store from `avos cache-features` (one proposal type); --resume: the run's own."
+    ),
     out: Path = typer.Option(None, "--out", help="Run folder to create (config, checkpoints, model.zip, curves)."),
-    config: Path = typer.Option(None, "--config", help="configs/quick.yaml (CPU), paper.yaml (GPU) or ci.yaml."),
+    config: Path = typer.Option(
+        None, "--config", help="configs/pqn.yaml or quick.yaml (CPU), paper.yaml (GPU) or ci.yaml."
+    ),
     set_: list[str] = typer.Option(None, "--set", help="Override a config key, e.g. --set train.total_steps=1000."),
     seeds: int = typer.Option(1, help="Train this many seeds; keep the best on training tasks (the paper: 3)."),
     resume: Path = typer.Option(None, "--resume", help="Continue the run in this folder from its checkpoints."),
     workers: int = typer.Option(1, help="Seeds trained at once, one process each (quick config: 1 per core)."),
 ) -> None:
-    """Train the recurrent dueling DQN on the training split, validating on training-scan tasks."""
+    """Train the agent (DRQN or PQN, the config's `algorithm`) on the training split, validating on training-scan
+    tasks."""
     run = resume or out
     if run is None:
         raise typer.BadParameter("give --out RUN for a new run or --resume RUN to continue one.")
@@ -31,8 +40,8 @@ def train_command(
         def update(seed: int, p: dict) -> None:
             if seed not in tasks:
                 tasks[seed] = bar.add_task(f"seed {seed}", total=None, status="")
-            status = (f"success {p['success']:.2f}  val(best) {p['validation']:.2f}  loss {p['loss']:.3f}  "
-                      f"ε {p['eps']:.3f}")  # fmt: skip
+            loss = p["waiting"] or f"loss {p['loss']:.3f}"
+            status = f"success {p['success']:.2f}  val(best) {p['validation']:.2f}  {loss}  ε {p['eps']:.3f}"
             bar.update(tasks[seed], completed=p["steps"], status=status)
 
         summary = train(config, store, run, set_, seeds, resume is not None, update, workers)
@@ -56,7 +65,46 @@ def curve_command(
         console.print(f"Wrote [bold]{curve.with_suffix('.png')}[/]")
 
 
+def bench_learn_command(
+    store: Path = typer.Option(..., "--store", help="Feature store to learn on (its training split)."),
+    config: list[Path] = typer.Option(
+        [CONFIGS / "pqn.yaml", CONFIGS / "quick.yaml"], "--config", help="Training config (repeat for several)."
+    ),
+    seconds: float = typer.Option(60.0, help="Length of each timed stretch, after the learner's warm-up."),
+    repeats: int = typer.Option(3, min=1, help="Timed stretches per config; the table shows medians."),
+    set_: list[str] = typer.Option(None, "--set", help="Override a key of every config, e.g. --set pqn.n_epochs=2."),
+) -> None:
+    """How fast each config learns: env steps consumed and gradient samples per second (medians)."""
+    from avos.training_bench import learning_speed
+
+    load_before = os.getloadavg()[0]
+    table = Table(title=f"Learning speed on {store} (medians of {repeats} × {seconds:g} s)")
+    for column in ("config", "algorithm", "env steps/s", "gradient samples/s", "updates/s"):
+        table.add_column(column)
+    with progress() as bar:
+        task = bar.add_task("timing", total=len(config) * repeats, status="")
+        for path in config:
+            runs = []
+            for k in range(repeats):
+                bar.update(task, status=f"{path.name} {k + 1}/{repeats}")
+                runs.append(learning_speed(path, store, seconds, set_, seed=k))
+                bar.advance(task)
+            table.add_row(
+                path.name,
+                runs[0].algorithm,
+                f"{statistics.median(r.env_steps_per_second for r in runs):,.0f}",
+                f"{statistics.median(r.gradient_samples_per_second for r in runs):,.0f}",
+                f"{statistics.median(r.updates / r.seconds for r in runs):,.1f}",
+            )
+    console.print(table)
+    console.print(
+        f"one process, the config's torch threads; timed from the first gradient step; load average "
+        f"{load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
+    )
+
+
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add this group's commands to the app."""
     app.command("train")(train_command)
     app.command("curve")(curve_command)
+    bench.command("learn")(bench_learn_command)

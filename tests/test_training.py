@@ -25,6 +25,11 @@ TINY = [
 ]
 
 
+def learned(curve_csv):
+    """A learning curve's rows without the wall-clock column: what a seed learned, not how fast the machine was."""
+    return [{k: v for k, v in row.items() if k != "minutes"} for row in csv.DictReader(open(curve_csv))]
+
+
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     root = tmp_path_factory.mktemp("store")
@@ -60,7 +65,7 @@ def test_seeds_trained_at_once_are_the_seeds_trained_in_turn(store, tmp_path):
     in_turn = train("configs/ci.yaml", store, tmp_path / "in_turn", short, seeds=2)
     assert [r["seed"] for r in at_once["seeds"]] == [0, 1] and at_once["kept_seed"] == in_turn["kept_seed"]
     for seed in (0, 1):
-        curves = [(tmp_path / run / f"seed_{seed}" / "curve.csv").read_text() for run in ("at_once", "in_turn")]
+        curves = [learned(tmp_path / run / f"seed_{seed}" / "curve.csv") for run in ("at_once", "in_turn")]
         assert curves[0] == curves[1]
     assert {seed for seed, _ in progress} == {0, 1} and max(steps for _, steps in progress) >= 200  # relayed
 
@@ -108,14 +113,14 @@ def test_cli_train(store, tmp_path):
 def test_paper_and_quick_configs_load_and_build(store):
     from avos.config import load_config
     from avos.env import SearchVecEnv
-    from avos.training import TrainConfig, _make_model
+    from avos.training import TrainConfig, make_model
 
     for name, hidden, layers in (("configs/paper.yaml", 1536, 3), ("configs/quick.yaml", 128, 1)):
         cfg = load_config(TrainConfig, name)
         assert cfg.net.lstm_hidden == hidden and cfg.net.lstm_layers == layers
     cfg = load_config(TrainConfig, "configs/quick.yaml")
     env = SearchVecEnv(store, 2, config=cfg.env, seed=0)
-    model = _make_model(cfg, env, __import__("pathlib").Path("/tmp"), 0)
+    model = make_model(cfg, env, None, __import__("pathlib").Path("/tmp"), 0)
     obs = env.reset()
     action, state = model.predict(obs, None, np.ones(2, bool), deterministic=True)
     assert action.shape == (2,) and state[0].shape == (1, 2, 128)
@@ -124,8 +129,66 @@ def test_paper_and_quick_configs_load_and_build(store):
 def test_same_seed_trains_the_same_agent(store, tmp_path):
     for name in ("a", "b"):
         train("configs/ci.yaml", store, tmp_path / name, TINY)
-    curves = [(tmp_path / n / "seed_0" / "curve.csv").read_text() for n in ("a", "b")]
+    curves = [learned(tmp_path / n / "seed_0" / "curve.csv") for n in ("a", "b")]
     assert curves[0] == curves[1]
     models = [DRQN.load(tmp_path / n / "model.zip") for n in ("a", "b")]
     for p, q in zip(models[0].policy.parameters(), models[1].policy.parameters(), strict=True):
         assert torch.equal(p, q)
+
+
+PQN_TINY = [
+    "train.total_steps=512",
+    "train.n_envs=8",
+    "pqn.n_steps=8",
+    "pqn.n_minibatches=2",
+    "train.validation_tasks=4",
+    "train.validate_every=256",
+    "train.checkpoint_every=256",
+    "train.time_limit_minutes=null",
+    "env.budget=20",
+]
+
+
+def test_pqn_trains_on_index_observations_resumes_and_is_evaluated_on_full_ones(store, tmp_path):
+    from avos.env import SearchEnv, SearchVecEnv
+    from avos.evaluation.agent import DrqnPolicy
+    from avos.training import agent_view, validation_tasks
+    from sb3_drqn import PQN
+
+    run = tmp_path / "run"
+    train("configs/pqn.yaml", store, run, PQN_TINY)
+    model = PQN.load(run / "model.zip")
+    assert set(model.policy.lookup_tables) == {"view", "crop"} and model.policy.q_net_target is None
+    rows = list(csv.DictReader(open(run / "seed_0" / "curve.csv")))
+    assert [int(r["steps"]) for r in rows] == [8, 256, 512]  # on the grid, and the last point where training ended
+    assert rows[0]["loss"] == "" and rows[0]["note"] == "no update yet: waiting for the first rollout"
+    assert all(float(r["loss"]) >= 0 and r["note"] == "" for r in rows[1:])
+    assert float(rows[-1]["minutes"]) > float(rows[0]["minutes"])
+    (run / "seed_0" / "done.json").unlink()  # as if killed after the last checkpoint
+    summary = train(None, None, run, ["train.total_steps=1024"], resume=True)  # the store from run.json
+    assert summary["seeds"][0]["steps"] == 1024  # total_steps counts from the run's start
+    assert [int(r["steps"]) for r in csv.DictReader(open(run / "seed_0" / "curve.csv"))][-2:] == [768, 1024]
+    # ours:RUN plays on full observations (SearchEnv) exactly as the model does on index observations
+    agent = PQN.load(run / "model.zip")
+    vec = SearchVecEnv(store, 1, split="train", observation="index", config=__import__("avos").env.EnvConfig(budget=20))
+    task = validation_tasks(vec.tables, 1, seed=3)[0]
+    indexed = agent_view(SearchVecEnv(vec.tables, 1, tasks=[task], observation="index"), previous_action=True)
+    policy = DrqnPolicy(run, vec.tables)
+    env = SearchEnv(vec.tables, tasks=[task])
+    obs, info = env.reset(options={"task": task})
+    policy.reset(info, np.random.default_rng())
+    vec_obs, state, start = indexed.reset(), None, np.ones(1, bool)
+    for _ in range(20):
+        expected, state = agent.predict(vec_obs, state, start, deterministic=True)
+        assert policy.act(obs, info) == int(expected[0])
+        obs, _, terminated, truncated, info = env.step(int(expected[0]))
+        vec_obs, _, start, _ = indexed.step(expected)
+        if terminated or truncated:
+            break
+
+
+def test_unknown_pqn_keys_and_algorithms_are_refused(store, tmp_path):
+    with pytest.raises(AvosError, match="unknown config key 'pqn.lambda'"):
+        train("configs/pqn.yaml", store, tmp_path / "a", ["pqn.lambda=0.5"])
+    with pytest.raises(AvosError, match="bad value for 'algorithm'"):
+        train("configs/pqn.yaml", store, tmp_path / "b", ["algorithm=ppo"])

@@ -1,9 +1,11 @@
-"""Training the DRQN agent on the search task (`avos train`): configs, validation, checkpoints, seeds.
+"""Training the agent on the search task (`avos train`): configs, validation, checkpoints, seeds.
 
-A run folder holds ``config.yaml`` (resolved), ``model.zip`` (the kept agent), ``summary.json`` and one
-``seed_K/`` folder per seed with its learning curve (``curve.csv``, plotted in ``curve.png``), ``best.zip`` (best
-validation success), ``last.zip`` + ``replay.pkl`` (to resume) and TensorBoard logs. Validation uses tasks of the
-training scans only: choosing checkpoints on test scans would leak.
+The config's ``algorithm`` picks the learner: ``drqn`` (:class:`sb3_drqn.DRQN`, episode replay, the paper's) or
+``pqn`` (:class:`sb3_drqn.PQN`, batched Q(λ) over hundreds of envs, no replay); both train the same recurrent
+dueling Q-network. A run folder holds ``config.yaml`` (resolved), ``run.json`` (seeds, store), ``model.zip`` (the
+kept agent), ``summary.json`` and one ``seed_K/`` folder per seed with its learning curve (``curve.csv``, plotted in
+``curve.png``), ``best.zip`` (best validation success), ``last.zip`` (+ ``replay.pkl`` for DRQN) to resume, and
+TensorBoard logs. Validation uses tasks of the training scans only: choosing checkpoints on test scans would leak.
 """
 
 from __future__ import annotations
@@ -14,12 +16,15 @@ import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch as th
 from pydantic import Field
-from sb3_drqn import DRQN, PREVIOUS_ACTION_KEY, VecPreviousAction
+from sb3_drqn import DRQN, PQN, PREVIOUS_ACTION_KEY, VecPreviousAction
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import LinearSchedule
 
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
@@ -45,6 +50,7 @@ class NetSettings(Strict):
     previous_action: bool = False  # feed the last action (one-hot) in as an input (not the paper's; R2D2 does)
     input_noise: dict[str, float] = {"objects": 0.1, "view": 0.05, "crop": 0.05}
     input_dropout: dict[str, float] = {"objects": 0.1, "view": 0.1, "crop": 0.1}
+    layer_norm: bool = False  # a LayerNorm after every hidden layer (PQN's; not the paper's)
 
 
 class DRQNSettings(Strict):
@@ -73,12 +79,31 @@ class DRQNSettings(Strict):
     exploration_steps: int = 100_000
 
 
+class PQNSettings(Strict):
+    """Learning settings, as :class:`sb3_drqn.PQN` arguments (``learning_rate_decay`` makes the schedule)."""
+
+    learning_rate: float = 3e-4
+    learning_rate_decay: bool = True  # linearly to 0 over train.total_steps, as PQN does
+    n_steps: int = Field(32, ge=1)
+    n_epochs: int = Field(4, ge=1)
+    n_minibatches: int = Field(4, ge=1)
+    gamma: float = 0.99
+    q_lambda: float = Field(0.65, ge=0.0, le=1.0)
+    reward_scale: float = 1.0
+    loss: str = "mse"
+    max_grad_norm: float | None = 10.0
+    exploration_initial_eps: float = 1.0
+    exploration_final_eps: float = 0.01
+    exploration_steps: int = 100_000
+
+
 class TrainSettings(Strict):
     """How long and how to train and validate."""
 
     total_steps: int = Field(2_000_000, ge=1)
     time_limit_minutes: float | None = None  # stop a seed after this long (the quick config's bound)
     n_envs: int = Field(16, ge=1)  # episodes stepped together
+    observation: Literal["full", "index"] = "full"  # index: the env emits table rows, the network gathers them
     validation_tasks: int = Field(200, ge=1)  # tasks of the training scans, fixed by the seed
     validate_every: int = Field(50_000, ge=1)  # environment steps
     checkpoint_every: int = Field(50_000, ge=1)
@@ -90,25 +115,44 @@ class TrainSettings(Strict):
 class TrainConfig(Strict):
     """Everything `avos train` needs; loaded from YAML (configs/*.yaml) with --set overrides."""
 
+    algorithm: Literal["drqn", "pqn"] = "drqn"
     env: EnvConfig = EnvConfig()
     net: NetSettings = NetSettings()
-    drqn: DRQNSettings = DRQNSettings()
+    drqn: DRQNSettings = DRQNSettings()  # read when algorithm is drqn
+    pqn: PQNSettings = PQNSettings()  # read when algorithm is pqn
     train: TrainSettings = TrainSettings()
 
 
+#: The learners ``algorithm`` names.
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"drqn": DRQN, "pqn": PQN}
+
+
 #: NetSettings fields that are policy arguments or env wrappers, not ``net_arch`` sizes.
-NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "input_noise", "input_dropout"}
+NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "input_noise", "input_dropout", "layer_norm"}
 
 
 def policy_kwargs(net: NetSettings) -> dict:
-    """The DRQN policy arguments of a network config."""
+    """The recurrent dueling Q policy arguments of a network config."""
     return {
         "net_arch": net.model_dump(exclude=NOT_NET_ARCH),
         "advantage_extra_key": net.advantage_extra_key,
         "action_mask_key": "allowed" if net.action_mask else None,
         "input_noise": net.input_noise,
         "input_dropout": net.input_dropout,
+        "layer_norm": net.layer_norm,
     }
+
+
+def run_algorithm(run: Path) -> type[BaseAlgorithm]:
+    """The learner class of a run folder, from its ``config.yaml`` (runs from before PQN, and folders without a
+    config, are DRQN's)."""
+    config = Path(run) / "config.yaml"
+    return ALGORITHMS[load_config(TrainConfig, config).algorithm] if config.is_file() else DRQN
+
+
+def observation_mode(model: BaseAlgorithm) -> str:
+    """``"index"`` for a model that gathers embedding rows itself (lookup tables), else ``"full"``."""
+    return "index" if model.policy.lookup_tables else "full"
 
 
 def validation_tasks(tables, count: int, seed: int) -> list[Task]:
@@ -127,9 +171,9 @@ def agent_view(env: SearchVecEnv, previous_action: bool) -> SearchVecEnv | VecPr
     return VecPreviousAction(env) if previous_action else env
 
 
-def success_rate(model: DRQN, tables, tasks: list[Task], config: EnvConfig) -> float:
+def success_rate(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig) -> float:
     """Greedy success rate of ``model`` on ``tasks``, all episodes stepped together (one batched forward a step)."""
-    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config)
+    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, observation=observation_mode(model))
     env = agent_view(env, PREVIOUS_ACTION_KEY in model.observation_space.spaces)
     obs = env.reset()
     state, starts = None, np.ones(len(tasks), bool)
@@ -143,18 +187,44 @@ def success_rate(model: DRQN, tables, tasks: list[Task], config: EnvConfig) -> f
     return float(success.mean())
 
 
+def waiting_for(model: BaseAlgorithm) -> str | None:
+    """Why ``model`` has made no gradient step yet ("no update yet: waiting for ..."), or None once it has."""
+    if getattr(model, "_n_updates", 0) > 0:
+        return None
+    if isinstance(model, DRQN):
+        buffer = model.replay_buffer
+        names = ["successful ", "unsuccessful "] if model.success_fraction is not None else [""]
+        short = [
+            f"{need - size} {name}episodes"
+            for name, size, need in zip(names, buffer.sizes(), [buffer.min_episodes] * 2, strict=False)
+            if size < need
+        ]
+        if short:
+            return "no update yet: waiting for " + " and ".join(short)
+    return "no update yet: waiting for the first rollout" if isinstance(model, PQN) else "no update yet"
+
+
 class _Monitor(BaseCallback):
-    """Progress, learning curve, validation (keeps the best), checkpoints and the time limit."""
+    """Progress, learning curve (on a grid of ``validate_every`` steps and at the end), validation (keeps the
+    best), checkpoints and the time limit."""
 
     def __init__(self, run: Path, cfg: TrainConfig, tables, tasks, on_progress, started: float):
         super().__init__()
         self.run, self.cfg, self.tables, self.tasks = run, cfg, tables, tasks
         self.on_progress = on_progress
         self.started = started
+        self.minutes_before = _last_curve_minutes(run / "curve.csv")  # a resumed run's clock goes on
         self.next_validation = 0
+        self.validated_at = -1
         self.next_checkpoint = cfg.train.checkpoint_every
         self.best = _read_json(run / "best.json").get("success", -1.0)
         self.loss = float("nan")
+
+    def _on_training_start(self) -> None:
+        steps, every = self.model.num_timesteps, self.cfg.train.validate_every
+        if (self.run / "curve.csv").is_file():  # resumed: the next point on the grid
+            self.next_validation = (steps // every + 1) * every
+        self.next_checkpoint = (steps // self.cfg.train.checkpoint_every + 1) * self.cfg.train.checkpoint_every
 
     def _last_loss(self) -> float:
         """The latest training loss (the logger forgets its values at every dump)."""
@@ -165,46 +235,71 @@ class _Monitor(BaseCallback):
         buf = self.model.ep_success_buffer
         return float(np.mean(buf)) if len(buf) else float("nan")
 
+    def minutes(self) -> float:
+        """Wall-clock minutes this seed has trained, validation included, across resumes."""
+        return self.minutes_before + (time.monotonic() - self.started) / 60
+
+    def _validate(self, steps: int) -> None:
+        val = success_rate(self.model, self.tables, self.tasks, self.cfg.env)
+        self.validated_at = steps
+        waiting = waiting_for(self.model)
+        loss = None if waiting else self._last_loss()
+        row = (steps, self._train_success(), val, loss, self.model.exploration_rate, self.minutes(), waiting)
+        _append_curve(self.run / "curve.csv", *row)
+        self.logger.record("eval/validation_success", val)
+        if val > self.best:
+            self.best = val
+            self.model.save(self.run / "best.zip")
+            write_json_atomic(self.run / "best.json", {"success": val, "steps": steps})
+
     def _on_step(self) -> bool:
-        steps = self.model.num_timesteps
+        steps, every = self.model.num_timesteps, self.cfg.train.validate_every
         if steps >= self.next_validation:
-            self.next_validation = steps + self.cfg.train.validate_every
-            val = success_rate(self.model, self.tables, self.tasks, self.cfg.env)
-            _append_curve(
-                self.run / "curve.csv",
-                steps,
-                self._train_success(),
-                val,
-                self._last_loss(),
-                self.model.exploration_rate,
-            )
-            self.logger.record("eval/validation_success", val)
-            if val > self.best:
-                self.best = val
-                self.model.save(self.run / "best.zip")
-                write_json_atomic(self.run / "best.json", {"success": val, "steps": steps})
+            self.next_validation = (steps // every + 1) * every
+            self._validate(steps)
         if steps >= self.next_checkpoint:
-            self.next_checkpoint = steps + self.cfg.train.checkpoint_every
+            self.next_checkpoint = (steps // self.cfg.train.checkpoint_every + 1) * self.cfg.train.checkpoint_every
             save_checkpoint(self.model, self.run)
         if self.on_progress:
-            self.on_progress({"steps": steps, "success": self._train_success(), "loss": self._last_loss(),
-                              "eps": self.model.exploration_rate, "validation": self.best})  # fmt: skip
+            state = {"steps": steps, "success": self._train_success(), "loss": self._last_loss()}
+            state.update(waiting=waiting_for(self.model), eps=self.model.exploration_rate, validation=self.best)
+            self.on_progress(state)
         limit = self.cfg.train.time_limit_minutes
         return limit is None or time.monotonic() - self.started < limit * 60
+
+    def _on_training_end(self) -> None:
+        if self.validated_at != self.model.num_timesteps:  # the curve ends where training did
+            self._validate(self.model.num_timesteps)
 
 
 def _read_json(path: Path) -> dict:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def _append_curve(path: Path, steps, train_success, validation, loss, eps) -> None:
+CURVE_COLUMNS = ["steps", "train_success", "validation_success", "loss", "epsilon", "minutes", "note"]
+
+
+def _append_curve(path: Path, steps, train_success, validation, loss, eps, minutes, note) -> None:
+    """One row of ``curve.csv`` (loss empty and ``note`` saying why while no update has been made)."""
     new = not path.is_file()
     with open(path, "a", newline="") as fh:
         w = csv.writer(fh)
         if new:
-            w.writerow(["steps", "train_success", "validation_success", "loss", "epsilon"])
-        w.writerow([steps, f"{train_success:.4f}", f"{validation:.4f}", f"{loss:.5f}", f"{eps:.4f}"])
+            w.writerow(CURVE_COLUMNS)
+        loss = "" if loss is None else f"{loss:.5f}"
+        w.writerow(
+            [steps, f"{train_success:.4f}", f"{validation:.4f}", loss, f"{eps:.4f}", f"{minutes:.2f}", note or ""]
+        )
     plot_learning_curve(path, path.with_suffix(".png"))
+
+
+def _last_curve_minutes(path: Path) -> float:
+    """The ``minutes`` of a curve's last row (0 without a curve)."""
+    if not path.is_file():
+        return 0.0
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return float(rows[-1].get("minutes") or 0.0) if rows else 0.0
 
 
 def plot_learning_curve(curve_csv: Path, png: Path) -> None:
@@ -230,31 +325,69 @@ def plot_learning_curve(curve_csv: Path, png: Path) -> None:
                           ("train_success", "training episodes (ε-greedy)")):  # fmt: skip
         ax.plot(steps, [float(r[column]) for r in rows], marker="o", markersize=3, label=label)
     ax.set(xlabel="environment steps", ylabel="success rate", ylim=(0, 1))
+    note = rows[-1].get("note") if rows else None
+    if note:  # the run has not learned yet: say so on the picture, as the progress line does
+        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", fontsize=8, color="0.3")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     write_png_atomic(png, fig)
     plt.close(fig)
 
 
-def save_checkpoint(model: DRQN, run: Path) -> None:
-    """``last.zip`` and ``replay.pkl`` together, each written atomically."""
-    with atomic_path(run / "replay.pkl") as tmp:
-        model.save_replay_buffer(tmp)
+def save_checkpoint(model: BaseAlgorithm, run: Path) -> None:
+    """``last.zip`` (and DRQN's ``replay.pkl``, written first), each atomically."""
+    if isinstance(model, DRQN):
+        with atomic_path(run / "replay.pkl") as tmp:
+            model.save_replay_buffer(tmp)
     with atomic_path(run / "last.zip") as tmp:
         model.save(tmp)
 
 
-def _make_model(cfg: TrainConfig, env, run: Path, seed: int) -> DRQN:
-    # DRQNSettings' fields are DRQN's own argument names.
-    return DRQN(
-        "MultiInputLstmPolicy",
-        env,
-        **cfg.drqn.model_dump(),
-        policy_kwargs=policy_kwargs(cfg.net),
-        tensorboard_log=str(run / "tb"),
-        seed=seed,
-        device=cfg.train.device,
-    )
+def _has_checkpoint(model_class: type[BaseAlgorithm], run: Path) -> bool:
+    return (run / "last.zip").is_file() and (model_class is not DRQN or (run / "replay.pkl").is_file())
+
+
+def make_model(
+    cfg: TrainConfig, env: SearchVecEnv | VecPreviousAction, lookup: dict | None, run: Path, seed: int
+) -> BaseAlgorithm:
+    """A new learner of ``cfg.algorithm`` (the settings' fields are its own argument names).
+
+    Parameters
+    ----------
+    cfg
+        The resolved training config.
+    env
+        The training env as the agent sees it (:func:`agent_view`).
+    lookup
+        The env's lookup table files in index mode (:func:`lookup_paths`), else None.
+    run
+        The seed's folder (TensorBoard logs go to ``run/tb``).
+    seed
+        Seeds the learner.
+    """
+    kwargs = {**policy_kwargs(cfg.net), "lookup_tables": lookup}
+    common = dict(policy_kwargs=kwargs, tensorboard_log=str(run / "tb"), seed=seed, device=cfg.train.device)
+    if cfg.algorithm == "drqn":
+        return DRQN("MultiInputLstmPolicy", env, **cfg.drqn.model_dump(), **common)
+    settings = cfg.pqn.model_dump(exclude={"learning_rate", "learning_rate_decay"})
+    rate = cfg.pqn.learning_rate
+    schedule = LinearSchedule(rate, 0.0, 1.0) if cfg.pqn.learning_rate_decay else rate
+    return PQN("MultiInputLstmPolicy", env, learning_rate=schedule, **settings, **common)
+
+
+def lookup_paths(env: SearchVecEnv, store) -> dict[str, str] | None:
+    """The lookup table files of an index-mode env (None in full mode), for the policy's ``lookup_tables``.
+
+    Raises
+    ------
+    AvosError
+        For an index-mode env over in-memory tables (no files to point the network at).
+    """
+    if env.lookup is None:
+        return None
+    if env.lookup.paths is None:
+        raise AvosError(f"{store}: train.observation=index needs a feature store folder (its lookup tables).")
+    return {key: str(Path(path).resolve()) for key, path in env.lookup.paths.items()}
 
 
 def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_progress=None) -> dict:
@@ -265,28 +398,33 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
         return done
     if cfg.train.threads is not None:
         th.set_num_threads(cfg.train.threads)
-    env = SearchVecEnv(store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed)
-    tables = env.tables
+    model_class = ALGORITHMS[cfg.algorithm]
+    env = SearchVecEnv(
+        store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed, observation=cfg.train.observation
+    )
+    tables, lookup = env.tables, lookup_paths(env, store)
     env = agent_view(env, cfg.net.previous_action)
     tasks = validation_tasks(tables, cfg.train.validation_tasks, seed)
-    if (run / "last.zip").is_file() and (run / "replay.pkl").is_file():
-        model = DRQN.load(run / "last.zip", env=env, device=cfg.train.device)
-        model.load_replay_buffer(run / "replay.pkl")
-        reset = False
+    resumed = _has_checkpoint(model_class, run)
+    if resumed:
+        model = model_class.load(run / "last.zip", env=env, device=cfg.train.device)
+        if isinstance(model, DRQN):
+            model.load_replay_buffer(run / "replay.pkl")
     else:
-        model = _make_model(cfg, env, run, seed)
-        reset = True
+        model = make_model(cfg, env, lookup, run, seed)
     started = time.monotonic()
     monitor = _Monitor(run, cfg, tables, tasks, on_progress, started)
-    model.learn(cfg.train.total_steps, callback=monitor, reset_num_timesteps=reset, tb_log_name="drqn")
+    # train.total_steps counts from the run's start, resumed or not
+    remaining = max(cfg.train.total_steps - model.num_timesteps, 0) if resumed else cfg.train.total_steps
+    model.learn(remaining, callback=monitor, reset_num_timesteps=not resumed, tb_log_name=cfg.algorithm)
     save_checkpoint(model, run)
     if not (run / "best.zip").is_file():
         model.save(run / "best.zip")
-    best = DRQN.load(run / "best.zip", device=cfg.train.device)
+    best = model_class.load(run / "best.zip", device=cfg.train.device)
     result = {
         "seed": seed,
         "steps": int(model.num_timesteps),
-        "minutes": (time.monotonic() - started) / 60,
+        "minutes": monitor.minutes(),
         "best_validation_success": _read_json(run / "best.json").get("success", float("nan")),
         "training_task_success": success_rate(best, tables, tasks, cfg.env),
     }
@@ -296,7 +434,7 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
 
 def train(
     config: str | Path | None,
-    store: str | Path,
+    store: str | Path | None,
     out: str | Path,
     overrides: list[str] | None = None,
     seeds: int = 1,
@@ -311,7 +449,7 @@ def train(
     config
         A YAML file (configs/quick.yaml, paper.yaml, ci.yaml); ignored on resume (the run's own is used).
     store
-        The feature store (one proposal type).
+        The feature store (one proposal type); on resume, None takes the store the run recorded.
     out
         The run folder.
     overrides
@@ -321,7 +459,8 @@ def train(
     resume
         Continue the run in ``out`` from its checkpoints.
     on_progress
-        Called with (seed, {"steps", "success", "loss", "eps", "validation"}) as training goes.
+        Called with (seed, {"steps", "success", "loss", "waiting", "eps", "validation"}) as training goes;
+        ``waiting`` says why there is no loss yet ("no update yet: waiting for ..."), else None.
     workers
         Seeds trained at once, one process each (1: one after another in this process). Each seed is the same
         agent either way; with ``train.threads: 1`` (the quick config) two workers fit two cores.
@@ -331,8 +470,14 @@ def train(
         if not (out / "config.yaml").is_file():
             raise AvosError(f"{out}: no config.yaml, so there is no run to resume; start one with --out {out}.")
         cfg = load_config(TrainConfig, out / "config.yaml", overrides)
-        seeds = _read_json(out / "run.json").get("seeds", seeds)
+        recorded = _read_json(out / "run.json")
+        seeds = recorded.get("seeds", seeds)
+        store = store or recorded.get("store")
+        if store is None:
+            raise AvosError(f"{out / 'run.json'}: the run records no store; give it with --store.")
     else:
+        if store is None:
+            raise AvosError("no feature store: give --store STORE (from `avos cache-features`).")
         if (out / "config.yaml").is_file():
             raise AvosError(f"{out}: a run is already there; use --resume {out} or another --out.")
         cfg = load_config(TrainConfig, config, overrides)
@@ -340,7 +485,8 @@ def train(
         write_text_atomic(out / "config.yaml", dump_config(cfg))
         proposals = open_store(store).proposals  # also refuses a folder that is no store, before any work
         write_json_atomic(
-            out / "run.json", {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals}
+            out / "run.json",
+            {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals, "algorithm": cfg.algorithm},
         )
     workers = min(workers, seeds)  # one seed trains in this process, like workers=1
     seed_list = [cfg.train.seed + k for k in range(seeds)]

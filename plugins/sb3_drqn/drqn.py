@@ -27,6 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_drqn.buffers import SAMPLERS, EpisodeBatch, EpisodeReplayBuffer
+from sb3_drqn.common import RecurrentQMixin
 from sb3_drqn.policies import RecurrentDuelingQPolicy, check_observation_space, reset_states
 
 SelfDRQN = TypeVar("SelfDRQN", bound="DRQN")
@@ -34,7 +35,7 @@ SelfDRQN = TypeVar("SelfDRQN", bound="DRQN")
 LOSSES = {"huber": F.smooth_l1_loss, "mse": F.mse_loss}
 
 
-class DRQN(OffPolicyAlgorithm):
+class DRQN(RecurrentQMixin, OffPolicyAlgorithm):
     """Deep Recurrent Q-Network with a dueling head, Double DQN, n-step returns and episode replay.
 
     Parameters
@@ -182,6 +183,7 @@ class DRQN(OffPolicyAlgorithm):
         self.exploration_rate = exploration_initial_eps
         self._last_lstm_states: tuple[th.Tensor, th.Tensor] | None = None
         self._steps_since_train = 0  # environment steps not yet paid for with gradient steps
+        self.gradient_samples = 0
         if _init_setup_model:
             self._setup_model()
 
@@ -207,11 +209,6 @@ class DRQN(OffPolicyAlgorithm):
         )
         self._update_exploration_rate()
 
-    def _zero_lstm_states(self, n_envs: int) -> tuple[th.Tensor, th.Tensor]:
-        layers, hidden = self.policy.q_net.lstm_state_shape
-        zeros = th.zeros(layers, n_envs, hidden, device=self.device)
-        return zeros, zeros.clone()
-
     def _setup_learn(
         self,
         total_timesteps: int,
@@ -229,28 +226,7 @@ class DRQN(OffPolicyAlgorithm):
             self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
         return result
 
-    def _update_exploration_rate(self) -> None:
-        progress = min(1.0, self.num_timesteps / max(self.exploration_steps, 1))
-        eps0, eps1 = self.exploration_initial_eps, self.exploration_final_eps
-        self.exploration_rate = eps0 + progress * (eps1 - eps0)
-
     # ------------------------------------------------------------------ acting
-    def predict(
-        self,
-        observation: np.ndarray | dict[str, np.ndarray],
-        state: tuple[np.ndarray, ...] | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-        """Greedy (``deterministic=True``) or ε-greedy actions and the next LSTM state.
-
-        Same signature and shapes as sb3-contrib's ``RecurrentPPO.predict``: ``state`` is ``(h, c)``, each
-        ``(lstm_layers, n_envs, lstm_hidden)`` (None: zeros), ``episode_start`` marks the envs whose state is
-        reset.
-        """
-        epsilon = 0.0 if deterministic else self.exploration_rate
-        return self.policy.predict(observation, state, episode_start, deterministic, exploration_rate=epsilon)
-
     def collect_rollouts(  # type: ignore[override]
         self, env: VecEnv, callback: BaseCallback, log_interval: int | None = None
     ) -> bool:
@@ -351,14 +327,7 @@ class DRQN(OffPolicyAlgorithm):
         losses = []
         for _ in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size, self.sampler, self.max_len, self.burn_in, self.device)
-            loss = self.loss_of(batch)
-            self.policy.optimizer.zero_grad()
-            loss.backward()
-            if self.max_grad_norm is not None:
-                th.nn.utils.clip_grad_norm_(self.policy.q_net.parameters(), self.max_grad_norm)
-            self.policy.optimizer.step()
-            losses.append(loss.item())
-            self._n_updates += 1
+            losses.append(self._gradient_step(self.loss_of(batch), int(batch.loss_mask.sum())))
             if self._n_updates % self.target_update_interval == 0:
                 polyak_update(self.policy.q_net.parameters(), self.policy.q_net_target.parameters(), self.tau)
         self.policy.set_training_mode(False)

@@ -63,13 +63,33 @@ def reset_states(lstm_states: LSTMStates, episode_starts: th.Tensor) -> LSTMStat
     return lstm_states[0] * keep, lstm_states[1] * keep
 
 
-def check_observation_space(observation_space: spaces.Space) -> None:
+def epsilon_greedy(q_values: th.Tensor, exploration_rate: float) -> th.Tensor:
+    """Greedy actions of ``(n_envs, n_actions)`` Q-values, each replaced with probability ``exploration_rate`` by
+    an action drawn uniformly from the allowed ones (those whose Q-value is finite)."""
+    actions = q_values.argmax(dim=-1)
+    if exploration_rate > 0:
+        random_actions = th.multinomial(th.isfinite(q_values).float(), 1).squeeze(-1)
+        explore = th.rand(actions.shape, device=actions.device) < exploration_rate
+        actions = th.where(explore, random_actions, actions)
+    return actions
+
+
+def masked_max(q_values: th.Tensor) -> th.Tensor:
+    """The max over the last axis of Q-values with forbidden actions at −inf; 0 where every action is forbidden
+    (such a state has no value)."""
+    best = q_values.max(dim=-1).values
+    return th.where(th.isfinite(best), best, th.zeros_like(best))
+
+
+def check_observation_space(observation_space: spaces.Space, algorithm: str = "DRQN") -> None:
     """Refuse an observation space the Q-network cannot encode.
 
     Parameters
     ----------
     observation_space
         Box, Discrete, MultiDiscrete, MultiBinary, or a flat Dict of those.
+    algorithm
+        The algorithm named in the message.
 
     Raises
     ------
@@ -80,12 +100,12 @@ def check_observation_space(observation_space: spaces.Space) -> None:
         for key, sub in observation_space.spaces.items():
             if not isinstance(sub, _LEAF_SPACES):
                 raise ValueError(
-                    f"DRQN cannot handle the observation space {observation_space}: key {key!r} is {sub}; "
+                    f"{algorithm} cannot handle the observation space {observation_space}: key {key!r} is {sub}; "
                     "use Box, Discrete, MultiDiscrete or MultiBinary values in a flat Dict."
                 )
     elif not isinstance(observation_space, _LEAF_SPACES):
         raise ValueError(
-            f"DRQN cannot handle the observation space {observation_space}; use Box, Discrete, "
+            f"{algorithm} cannot handle the observation space {observation_space}; use Box, Discrete, "
             "MultiDiscrete, MultiBinary or a flat Dict of those."
         )
 
@@ -95,10 +115,13 @@ def as_dict(obs: Any) -> dict[str, Any]:
     return obs if isinstance(obs, dict) else {SINGLE_KEY: obs}
 
 
-def _mlp(in_dim: int, sizes: list[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
+def _mlp(
+    in_dim: int, sizes: list[int], activation_fn: type[nn.Module], layer_norm: bool = False
+) -> tuple[nn.Sequential, int]:
+    """Linear layers of ``sizes``, each followed by a LayerNorm (if asked) and the activation."""
     layers: list[nn.Module] = []
     for size in sizes:
-        layers += [nn.Linear(in_dim, size), activation_fn()]
+        layers += [nn.Linear(in_dim, size), *([nn.LayerNorm(size)] if layer_norm else []), activation_fn()]
         in_dim = size
     return nn.Sequential(*layers), in_dim
 
@@ -137,10 +160,12 @@ class LookupTables(nn.Module):
 class RowPool(nn.Module):
     """One MLP applied to every row of a ``(..., rows, features)`` input, then max and mean over the rows."""
 
-    def __init__(self, rows: int, features: int, sizes: list[int], activation_fn: type[nn.Module]):
+    def __init__(
+        self, rows: int, features: int, sizes: list[int], activation_fn: type[nn.Module], layer_norm: bool = False
+    ):
         super().__init__()
         self.rows, self.features = rows, features
-        self.mlp, width = _mlp(features, sizes, activation_fn)
+        self.mlp, width = _mlp(features, sizes, activation_fn, layer_norm)
         self.out_dim = 2 * width
 
     def forward(self, x: th.Tensor) -> th.Tensor:
@@ -183,6 +208,8 @@ class RecurrentDuelingQNetwork(nn.Module):
         Divide image observations by 255.
     lookup
         Tables whose keys' observations are row numbers; the branch of such a key gets the row.
+    layer_norm
+        A LayerNorm after every hidden layer of every MLP, before its activation (PQN's stabiliser).
     """
 
     def __init__(
@@ -197,6 +224,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         input_dropout: float | dict[str, float] | None = None,
         normalize_images: bool = True,
         lookup: LookupTables | None = None,
+        layer_norm: bool = False,
     ):
         super().__init__()
         check_observation_space(observation_space)
@@ -238,21 +266,25 @@ class RecurrentDuelingQNetwork(nn.Module):
             shape = subspaces[key].shape
             if not isinstance(subspaces[key], spaces.Box) or len(shape) != 2 or key in self.lookup_keys:
                 raise ValueError(f"net_arch['row_mlp'] names {key!r}, whose space {subspaces[key]} is no 2-d Box.")
-            self.row_pools[key] = RowPool(shape[0], shape[1], list(sizes), activation_fn)
+            self.row_pools[key] = RowPool(shape[0], shape[1], list(sizes), activation_fn, layer_norm)
             input_dims[key] = self.row_pools[key].out_dim
         self.noise_sigma = _per_key("input_noise", input_noise, self.input_keys, 0.0)
         self.dropout_p = _per_key("input_dropout", input_dropout, self.input_keys, 0.0)
+
+        def mlp(in_dim: int, sizes: list[int]) -> tuple[nn.Sequential, int]:
+            return _mlp(in_dim, list(sizes), activation_fn, layer_norm)
+
         self.branches = nn.ModuleDict()
         merged_dim = 0
         for key in self.input_keys:
-            self.branches[key], out_dim = _mlp(input_dims[key], list(branch_sizes[key]), activation_fn)
+            self.branches[key], out_dim = mlp(input_dims[key], branch_sizes[key])
             merged_dim += out_dim
-        self.pre_lstm, lstm_in = _mlp(merged_dim, list(arch["pre_lstm"]), activation_fn)
+        self.pre_lstm, lstm_in = mlp(merged_dim, arch["pre_lstm"])
         self.lstm = nn.LSTM(lstm_in, int(arch["lstm_hidden"]), num_layers=int(arch["lstm_layers"]))
-        self.post_lstm, latent_dim = _mlp(int(arch["lstm_hidden"]), list(arch["post_lstm"]), activation_fn)
-        self.value_mlp, value_dim = _mlp(latent_dim, list(arch["value"]), activation_fn)
+        self.post_lstm, latent_dim = mlp(int(arch["lstm_hidden"]), arch["post_lstm"])
+        self.value_mlp, value_dim = mlp(latent_dim, arch["value"])
         self.value_out = nn.Linear(value_dim, 1)
-        self.advantage_mlp, adv_dim = _mlp(latent_dim, list(arch["advantage"]), activation_fn)
+        self.advantage_mlp, adv_dim = mlp(latent_dim, arch["advantage"])
         extra_dim = 0 if advantage_extra_key is None else get_flattened_obs_dim(subspaces[advantage_extra_key])
         self.advantage_out = nn.Linear(adv_dim + extra_dim, n_actions)
 
@@ -293,7 +325,10 @@ class RecurrentDuelingQNetwork(nn.Module):
         return self.row_pools[key](x) if key in self.row_pools else x
 
     def forward(
-        self, obs: th.Tensor | dict[str, th.Tensor], lstm_states: LSTMStates | None = None
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        lstm_states: LSTMStates | None = None,
+        episode_starts: th.Tensor | None = None,
     ) -> tuple[th.Tensor, LSTMStates]:
         """Q-values of a batch of sequences.
 
@@ -303,6 +338,9 @@ class RecurrentDuelingQNetwork(nn.Module):
             Tensor or dict of tensors shaped ``(seq_len, batch, *obs_shape)``.
         lstm_states
             ``(h, c)`` each ``(lstm_layers, batch, lstm_hidden)``; zeros when None.
+        episode_starts
+            ``(seq_len, batch)`` float, 1 where a new episode starts: the state is reset to zeros before that
+            step, so that a sequence may hold several episodes (PQN's rollouts). None: one episode per sequence.
 
         Returns
         -------
@@ -314,7 +352,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         lead = tuple(next(iter(obs.values())).shape[:2])
         parts = self._flat_inputs(obs, lead)
         merged = th.cat([self.branches[k](self._encode(k, parts[k])) for k in self.input_keys], dim=-1)
-        lstm_out, lstm_states = self.lstm(self.pre_lstm(merged), lstm_states)
+        lstm_out, lstm_states = self._recur(self.pre_lstm(merged), lstm_states, episode_starts)
         latent = self.post_lstm(lstm_out)
         value = self.value_out(self.value_mlp(latent))
         adv_in = self.advantage_mlp(latent)
@@ -326,6 +364,28 @@ class RecurrentDuelingQNetwork(nn.Module):
         if mask is not None:
             q_values = q_values.masked_fill(~mask, float("-inf"))
         return q_values, lstm_states
+
+    def _recur(
+        self, x: th.Tensor, lstm_states: LSTMStates | None, episode_starts: th.Tensor | None
+    ) -> tuple[th.Tensor, LSTMStates]:
+        """The LSTM over ``(seq_len, batch, features)``, reset where ``episode_starts`` is set.
+
+        Steps between two resets (of any sequence in the batch) go through the LSTM in one call.
+        """
+        if episode_starts is None:
+            return self.lstm(x, lstm_states)
+        if lstm_states is None:
+            zeros = x.new_zeros(self.lstm.num_layers, x.shape[1], self.lstm.hidden_size)
+            lstm_states = (zeros, zeros.clone())
+        cuts = th.nonzero(episode_starts.detach().reshape(x.shape[0], -1).any(dim=1)).flatten().tolist()
+        bounds = sorted({0, *cuts, x.shape[0]})
+        outputs = []
+        for begin, end in zip(bounds[:-1], bounds[1:], strict=False):
+            if begin in cuts:
+                lstm_states = reset_states(lstm_states, episode_starts[begin])
+            out, lstm_states = self.lstm(x[begin:end], lstm_states)
+            outputs.append(out)
+        return th.cat(outputs), lstm_states
 
     def action_mask(self, obs: dict[str, th.Tensor]) -> th.Tensor | None:
         """Boolean allowed-action mask ``(*lead, n_actions)`` of flattened inputs; None without a mask key."""
@@ -349,7 +409,7 @@ def _check_lookup_key(key: str, subspaces: dict, input_keys: list[str], table: t
 
 
 class RecurrentDuelingQPolicy(BasePolicy):
-    """SB3 policy holding the online ``q_net`` and the ``q_net_target`` of :class:`DRQN`.
+    """SB3 policy holding the online ``q_net`` and (for :class:`DRQN`) the ``q_net_target``.
 
     Parameters
     ----------
@@ -357,8 +417,10 @@ class RecurrentDuelingQPolicy(BasePolicy):
         Spaces of the env; the action space must be Discrete.
     lr_schedule
         Learning-rate schedule for the optimizer (over ``q_net`` only).
-    net_arch, activation_fn, action_mask_key, advantage_extra_key, input_noise, input_dropout
+    net_arch, activation_fn, action_mask_key, advantage_extra_key, input_noise, input_dropout, layer_norm
         See :class:`RecurrentDuelingQNetwork`.
+    target_network
+        Keep a target copy of the network (DRQN); :class:`PQN` learns without one (``q_net_target`` is None).
     normalize_images
         Divide image observations by 255.
     lookup_tables
@@ -381,6 +443,8 @@ class RecurrentDuelingQPolicy(BasePolicy):
         input_dropout: float | dict[str, float] | None = None,
         normalize_images: bool = True,
         lookup_tables: dict[str, str] | None = None,
+        layer_norm: bool = False,
+        target_network: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ):
@@ -401,15 +465,20 @@ class RecurrentDuelingQPolicy(BasePolicy):
             input_noise=input_noise,
             input_dropout=input_dropout,
             normalize_images=normalize_images,
+            layer_norm=layer_norm,
         )
+        self.target_network = target_network
         self.lookup_tables = dict(lookup_tables) if lookup_tables else None
         lookup = LookupTables(self.lookup_tables) if self.lookup_tables else None  # one copy for both networks
-        self.q_net = RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup)
-        self.q_net_target = RecurrentDuelingQNetwork(
-            observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup
-        )
-        self.q_net_target.load_state_dict(self.q_net.state_dict())
-        self.q_net_target.eval()  # set_training_mode() never switches it: no noise or dropout in targets
+
+        def network() -> RecurrentDuelingQNetwork:
+            return RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup)
+
+        self.q_net = network()
+        self.q_net_target = network() if target_network else None
+        if self.q_net_target is not None:
+            self.q_net_target.load_state_dict(self.q_net.state_dict())
+            self.q_net_target.eval()  # set_training_mode() never switches it: no noise or dropout in targets
         self.optimizer = self.optimizer_class(self.q_net.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 
     @property
@@ -423,6 +492,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         data.update(
             self.net_kwargs,
             lookup_tables=self.lookup_tables,
+            target_network=self.target_network,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
         )
@@ -465,13 +535,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         A random action is uniform over the allowed actions (all actions without a mask key).
         """
         q_values, states = self.step(obs, lstm_states, episode_starts)
-        actions = q_values.argmax(dim=-1)
-        if exploration_rate > 0:
-            allowed = th.isfinite(q_values).float()
-            random_actions = th.multinomial(allowed, 1).squeeze(-1)
-            explore = th.rand(actions.shape, device=actions.device) < exploration_rate
-            actions = th.where(explore, random_actions, actions)
-        return actions, states
+        return epsilon_greedy(q_values, exploration_rate), states
 
     def _predict(self, observation: Any, deterministic: bool = True) -> th.Tensor:
         # One step from a zero state; recurrent callers go through predict()/act().

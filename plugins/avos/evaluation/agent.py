@@ -1,4 +1,5 @@
-"""The trained agent as an evaluation policy: method ``ours:RUN`` (greedy DRQN, LSTM state kept per episode)."""
+"""The trained agent as an evaluation policy: method ``ours:RUN`` (greedy DRQN or PQN, LSTM state kept per
+episode)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,10 @@ from avos.env.rules import DECLARE, NUM_ACTIONS
 
 
 class DrqnPolicy:
-    """Greedy actions of the DRQN saved in ``RUN/model.zip``, its LSTM state carried through the episode.
+    """Greedy actions of the agent saved in ``RUN/model.zip``, its LSTM state carried through the episode.
+
+    An agent trained on index observations (``train.observation: index``) is loaded as one that takes the
+    embeddings themselves, so it runs on any store of its embedding width.
 
     ``wants_to_declare`` feeds the observation through the network too (the state moves on) and is true
     when the greedy action is ``declare``. An agent trained with its previous action as an input
@@ -29,8 +33,11 @@ class DrqnPolicy:
     """
 
     def __init__(self, run: Path, tables: SearchTables):
-        from sb3_drqn import DRQN  # torch loads only when the agent is evaluated
+        # torch loads only when the agent is evaluated
+        from sb3_drqn import load_with_full_observations
         from sb3_drqn.wrappers import PREVIOUS_ACTION_KEY, one_hot
+
+        from avos.training import run_algorithm
 
         path = Path(run) / "model.zip"
         if not path.is_file():
@@ -45,7 +52,8 @@ class DrqnPolicy:
                 f"{store_proposals!r}; evaluate each agent on a store of its own proposal type (the paper trains one "
                 "agent per type)."
             )
-        self.model = DRQN.load(path, device="cpu")
+        width = tables.embedding_dim
+        self.model = load_with_full_observations(run_algorithm(run), path, {"view": width, "crop": width}, "cpu")
         space = self.model.observation_space
         want = space["view"].shape[0]
         if want != tables.embedding_dim:

@@ -1,0 +1,95 @@
+"""How fast a config learns on a real store (`avos bench learn`): env steps consumed and gradient samples per second.
+
+A learner is timed from its first gradient step on (DRQN first fills its replay memories, PQN its first rollout),
+without validation or checkpoints, in this process with the config's torch threads.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+
+from avos.config import load_config
+from avos.env import SearchVecEnv
+from avos.training import TrainConfig, agent_view, lookup_paths, make_model
+
+
+@dataclass
+class LearningSpeed:
+    """One timed stretch of learning."""
+
+    algorithm: str
+    seconds: float  #: wall time of the timed stretch
+    env_steps: int  #: environment steps collected in it (all envs)
+    gradient_samples: int  #: (step, sequence) pairs that entered a loss in it
+    updates: int  #: gradient steps in it
+
+    @property
+    def env_steps_per_second(self) -> float:
+        return self.env_steps / self.seconds
+
+    @property
+    def gradient_samples_per_second(self) -> float:
+        return self.gradient_samples / self.seconds
+
+
+class _Stopwatch(BaseCallback):
+    """Starts at the first gradient step, stops training ``seconds`` later."""
+
+    def __init__(self, seconds: float):
+        super().__init__()
+        self.seconds = seconds
+        self.start: tuple[float, int, int, int] | None = None
+        self.end: tuple[float, int, int, int] | None = None
+
+    def _reading(self) -> tuple[float, int, int, int]:
+        m = self.model
+        return time.perf_counter(), m.num_timesteps, m.gradient_samples, m._n_updates
+
+    def _on_step(self) -> bool:
+        if self.start is None:
+            if self.model._n_updates > 0:
+                self.start = self._reading()
+            return True
+        if time.perf_counter() - self.start[0] >= self.seconds:
+            self.end = self._reading()
+            return False
+        return True
+
+
+def learning_speed(
+    config: str | Path, store: str | Path, seconds: float = 60.0, overrides: list[str] | None = None, seed: int = 0
+) -> LearningSpeed:
+    """Time ``seconds`` of learning of a training config on ``store``, after its warm-up.
+
+    Parameters
+    ----------
+    config
+        A training config (configs/pqn.yaml, quick.yaml, ...).
+    store
+        The feature store it trains on (its training split).
+    seconds
+        Length of the timed stretch.
+    overrides
+        ``key=value`` settings over the config.
+    seed
+        Seeds the envs and the learner.
+    """
+    cfg = load_config(TrainConfig, config, overrides)
+    if cfg.train.threads is not None:
+        th.set_num_threads(cfg.train.threads)
+    env = SearchVecEnv(
+        store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed, observation=cfg.train.observation
+    )
+    lookup = lookup_paths(env, store)
+    with tempfile.TemporaryDirectory() as run:
+        model = make_model(cfg, agent_view(env, cfg.net.previous_action), lookup, Path(run), seed)
+        watch = _Stopwatch(seconds)
+        model.learn(10**12, callback=watch)
+    (t0, steps0, samples0, updates0), (t1, steps1, samples1, updates1) = watch.start, watch.end
+    return LearningSpeed(cfg.algorithm, t1 - t0, steps1 - steps0, samples1 - samples0, updates1 - updates0)
