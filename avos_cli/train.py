@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 from avos import AvosError
-from avos.training import plot_learning_curve, train
+from avos.training import plot_learning_curve, plot_validation_curves, train
 from rich.table import Table
 
 from avos_cli import CONFIGS
@@ -54,12 +54,22 @@ def train_command(
 
 
 def curve_command(
-    run: Path = typer.Argument(..., help="Run folder of `avos train`."),
+    runs: list[Path] = typer.Argument(..., help="Run folders of `avos train`."),
+    out: Path = typer.Option(None, "--out", help="One PNG of every seed's validation curve (else one per seed)."),
+    x: str = typer.Option("minutes", help="With --out: the x axis, 'minutes' (wall clock) or 'steps'."),
 ) -> None:
-    """Plot the learning curve of every seed of a run (SEED/curve.png; `avos train` also does it as it goes)."""
-    curves = sorted(run.glob("seed_*/curve.csv"))
-    if not curves:
-        raise AvosError(f"{run}: no seed_*/curve.csv; give a run folder written by `avos train`.")
+    """Plot learning curves: each seed's (SEED/curve.png, as `avos train` does), or with --out every seed of every
+    run in one picture."""
+    curves = [curve for run in runs for curve in sorted(run.glob("seed_*/curve.csv"))]
+    empty = next((run for run in runs if not any(run.glob("seed_*/curve.csv"))), None)
+    if empty is not None:
+        raise AvosError(f"{empty}: no seed_*/curve.csv; give a run folder written by `avos train`.")
+    if x not in ("minutes", "steps"):
+        raise typer.BadParameter(f"--x {x!r}: use 'minutes' or 'steps'.")
+    if out is not None:
+        plot_validation_curves(runs, out, x)
+        console.print(f"Wrote [bold]{out}[/]")
+        return
     for curve in curves:
         plot_learning_curve(curve, curve.with_suffix(".png"))
         console.print(f"Wrote [bold]{curve.with_suffix('.png')}[/]")

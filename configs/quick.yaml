@@ -44,6 +44,6 @@ train:
   time_limit_minutes: 30
   n_envs: 16
   threads: 1
-  validation_tasks: 100
+  validation_tasks: 1000
   validate_every: 20000
   checkpoint_every: 20000

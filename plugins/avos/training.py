@@ -104,7 +104,7 @@ class TrainSettings(Strict):
     time_limit_minutes: float | None = None  # stop a seed after this long (the quick config's bound)
     n_envs: int = Field(16, ge=1)  # episodes stepped together
     observation: Literal["full", "index"] = "full"  # index: the env emits table rows, the network gathers them
-    validation_tasks: int = Field(200, ge=1)  # tasks of the training scans, fixed by the seed
+    validation_tasks: int = Field(200, ge=1)  # tasks of the training scans, fixed by train.seed (all seeds alike)
     validate_every: int = Field(50_000, ge=1)  # environment steps
     checkpoint_every: int = Field(50_000, ge=1)
     device: str = "auto"
@@ -295,10 +295,7 @@ def _append_curve(path: Path, steps, train_success, validation, loss, eps, minut
 
 def _last_curve_minutes(path: Path) -> float:
     """The ``minutes`` of a curve's last row (0 without a curve)."""
-    if not path.is_file():
-        return 0.0
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_curve(path) if path.is_file() else []
     return float(rows[-1].get("minutes") or 0.0) if rows else 0.0
 
 
@@ -317,8 +314,7 @@ def plot_learning_curve(curve_csv: Path, png: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    with open(curve_csv, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_curve(curve_csv)
     steps = [int(r["steps"]) for r in rows]
     fig, ax = plt.subplots(figsize=(5.5, 3.4))
     for column, label in (("validation_success", "validation (greedy, training scans)"),
@@ -330,6 +326,45 @@ def plot_learning_curve(curve_csv: Path, png: Path) -> None:
         ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", fontsize=8, color="0.3")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    write_png_atomic(png, fig)
+    plt.close(fig)
+
+
+def read_curve(curve_csv: Path) -> list[dict[str, str]]:
+    """The rows of a seed's ``curve.csv``."""
+    with open(curve_csv, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def plot_validation_curves(runs: list[Path], png: Path, x: str = "minutes") -> None:
+    """One plot of the validation success of every seed of several runs, against wall-clock minutes or steps.
+
+    Parameters
+    ----------
+    runs
+        Run folders of `avos train`; each seed is one line, coloured by run, labelled ``RUN seed K``.
+    png
+        The picture to write (atomically).
+    x
+        ``"minutes"`` (wall clock, validation included) or ``"steps"`` (environment steps).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, run in enumerate(runs):
+        for curve in sorted(Path(run).glob("seed_*/curve.csv")):
+            rows = read_curve(curve)
+            xs = [float(r[x] or "nan") for r in rows]
+            label = f"{Path(run).name} {curve.parent.name.replace('_', ' ')}"
+            ax.plot(xs, [float(r["validation_success"]) for r in rows], color=f"C{k}", marker="o", markersize=2,
+                    alpha=0.85, label=label)  # fmt: skip
+    xlabel = "wall-clock minutes (validation included)" if x == "minutes" else "environment steps"
+    ax.set(xlabel=xlabel, ylabel="validation success (greedy, training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
     write_png_atomic(png, fig)
     plt.close(fig)
 
@@ -404,7 +439,8 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     )
     tables, lookup = env.tables, lookup_paths(env, store)
     env = agent_view(env, cfg.net.previous_action)
-    tasks = validation_tasks(tables, cfg.train.validation_tasks, seed)
+    # one validation set for every seed of the run (and for any run with the same train.seed): comparable curves
+    tasks = validation_tasks(tables, cfg.train.validation_tasks, cfg.train.seed)
     resumed = _has_checkpoint(model_class, run)
     if resumed:
         model = model_class.load(run / "last.zip", env=env, device=cfg.train.device)

@@ -10,7 +10,9 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_drqn.policies import RecurrentDuelingQPolicy
 
@@ -22,7 +24,11 @@ class RecurrentQMixin:
     a linear ε schedule over environment steps, and the training envs' LSTM state."""
 
     policy: RecurrentDuelingQPolicy
+    n_envs: int
     num_timesteps: int
+    _last_obs: Any
+    _last_episode_starts: np.ndarray
+    _last_lstm_states: tuple[th.Tensor, th.Tensor] | None
     exploration_initial_eps: float
     exploration_final_eps: float
     exploration_steps: int
@@ -31,6 +37,25 @@ class RecurrentQMixin:
     device: th.device
     _n_updates: int
     gradient_samples: int  #: (step, sequence) pairs that have entered a loss: what the learner has trained on
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        envs_reset = reset_num_timesteps or self._last_obs is None
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if envs_reset or self._last_lstm_states is None:
+            self._start_fresh_episodes()
+        return result
+
+    def _start_fresh_episodes(self) -> None:
+        """The envs were reset: every LSTM state starts from zero."""
+        self._last_lstm_states = self._zero_lstm_states(self.n_envs)
+        self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
 
     def _zero_lstm_states(self, n_envs: int) -> tuple[th.Tensor, th.Tensor]:
         layers, hidden = self.policy.q_net.lstm_state_shape

@@ -209,22 +209,9 @@ class DRQN(RecurrentQMixin, OffPolicyAlgorithm):
         )
         self._update_exploration_rate()
 
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, BaseCallback]:
-        envs_reset = reset_num_timesteps or self._last_obs is None
-        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-        if envs_reset or self._last_lstm_states is None:
-            # Fresh episodes: nothing of the unfinished ones may be stored, and the LSTM starts from zero.
-            self.replay_buffer.reset_in_progress()
-            self._last_lstm_states = self._zero_lstm_states(self.n_envs)
-            self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
-        return result
+    def _start_fresh_episodes(self) -> None:
+        super()._start_fresh_episodes()
+        self.replay_buffer.reset_in_progress()  # nothing of the unfinished episodes may be stored
 
     # ------------------------------------------------------------------ acting
     def collect_rollouts(  # type: ignore[override]

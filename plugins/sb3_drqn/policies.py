@@ -314,9 +314,9 @@ class RecurrentDuelingQNetwork(nn.Module):
         sigma, p = self.noise_sigma[key], self.dropout_p[key]
         if sigma > 0:
             x = x * (1.0 + sigma * th.randn_like(x))
-        if p > 0:
+        if p > 0:  # the scale is formed on the (..., 1) mask, so that the input is multiplied once
             keep = (th.rand(x.shape[:-1] + (1,), device=x.device) >= p).to(x.dtype)
-            x = x * keep / (1.0 - p)
+            x = x * (keep / (1.0 - p))
         return x
 
     def _encode(self, key: str, x: th.Tensor) -> th.Tensor:

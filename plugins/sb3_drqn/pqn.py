@@ -249,21 +249,6 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         self.rollout = Rollout.empty(self.observation_space, self.n_steps, self.n_envs, self.device)
         self._update_exploration_rate()
 
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, BaseCallback]:
-        envs_reset = reset_num_timesteps or self._last_obs is None
-        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
-        if envs_reset or self._last_lstm_states is None:
-            self._last_lstm_states = self._zero_lstm_states(self.n_envs)
-            self._last_episode_starts = np.ones(self.n_envs, dtype=bool)
-        return result
-
     # ------------------------------------------------------------------ acting
     def _final_values(self, infos: list[dict], truncated: np.ndarray) -> th.Tensor:
         """Masked max Q of the observations truncated episodes were cut at (0 elsewhere), each from the LSTM
