@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from typing import IO
+
 from rich.console import Console
 from rich.progress import (
     BarColumn,
@@ -11,9 +14,35 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.rule import Rule
 from rich.table import Table
 
-console = Console(stderr=True)
+UNCUT_WIDTH = 10_000  # columns when the output is a file or a pipe: no table is cut, no line wrapped
+RULE_WIDTH = 100  # a section line's length there
+
+
+class AvosConsole(Console):
+    """A rich console whose section lines (:meth:`rule`) stay :data:`RULE_WIDTH` long at unlimited width."""
+
+    def rule(self, title="", *, characters: str = "─", style="rule.line", align="center") -> None:
+        line = Rule(title, characters=characters, style=style, align=align)
+        self.print(line, width=RULE_WIDTH if self.width >= UNCUT_WIDTH else None)
+
+
+def make_console(file: IO[str] | None = None) -> Console:
+    """The console every command prints to: stderr (or ``file``), so stdout stays clean.
+
+    In a terminal it takes the terminal's width. Written to a file or a pipe it is plain text of unlimited
+    width, so tables come out whole (rich would otherwise cut them at 80 columns); ``COLUMNS`` still sets a
+    width when given.
+    """
+    console = AvosConsole(stderr=file is None, file=file)
+    if not console.is_terminal and "COLUMNS" not in os.environ:
+        console = AvosConsole(stderr=file is None, file=file, width=UNCUT_WIDTH)
+    return console
+
+
+console = make_console()
 
 
 def progress() -> Progress:

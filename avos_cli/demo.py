@@ -15,11 +15,12 @@ from pathlib import Path
 
 import typer
 import typer.main
+from avos import AvosError
+from avos.dataset import open_world
 from avos.fileio import write_text_atomic
 
+from avos_cli import CONFIGS
 from avos_cli.console import console
-
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
 @dataclass(frozen=True)
@@ -30,14 +31,25 @@ class Profile:
     classifier: tuple[str, ...]  # extra train-classifier flags
     config: str  # training config
     steps: int  # training steps per agent (a bound in steps, never in time, keeps reruns identical)
+    settings: tuple[str, ...]  # --set overrides of the training config
     search_starts: int  # starts per (test scan, test object) for the search and exploration tasks
     approach_starts: int
     repeats: int  # runs of each task for random methods
 
 
 PROFILES = {
-    "full": Profile("small", (), "quick.yaml", 100_000, 10, 10, 3),
-    "fast": Profile("tiny", ("--samples", "4000", "--epochs", "3", "--eval-images", "20"), "ci.yaml", 3_000, 3, 3, 1),
+    "full": Profile("small", (), "quick.yaml", 100_000, (), 10, 10, 3),
+    # PQN: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand steps
+    "fast": Profile(
+        "tiny",
+        ("--samples", "4000", "--epochs", "3", "--eval-images", "20"),
+        "pqn.yaml",
+        40_000,
+        ("train.n_envs=32", "train.validation_tasks=50", "train.validate_every=10000", "pqn.exploration_steps=20000"),
+        3,
+        3,
+        1,
+    ),
 }
 
 
@@ -46,7 +58,8 @@ def demo_stages(
 ) -> list[tuple[str, list[str], Path | None]]:
     """The demo's stages: (name, avos command line, the folder or file the stage writes).
 
-    With ``world`` (an existing AVD-format world, real or synthetic) there is no make-world stage.
+    With ``world`` (an existing AVD-format world, real or synthetic) there is no make-world stage. The
+    world-stats stage draws the world's contact sheet and maps into ``out/world-stats``; the report shows them.
     """
     profile = PROFILES["fast" if fast else "full"]
     given_world = world is not None
@@ -54,14 +67,16 @@ def demo_stages(
     stores = {"ss": out / "stores" / "selective-search", "gt": out / "stores" / "gt"}
     tasks = {"search": out / "tasks" / "search.csv", "approach": out / "tasks" / "approach.csv"}
     runs = {p: out / "runs" / p for p in stores}
-    evals = out / "eval"
+    evals, stats = out / "eval", out / "world-stats"
     pool = ["--workers", str(workers)]
     common = ["--seed", str(seed), "--repeats-random", str(profile.repeats), *pool]
-    stages: list[tuple[str, list[str], Path | None]] = [
-        ("world", ["make-world", "--preset", profile.preset, "--out", str(world), "--seed", str(seed)] + pool, None),
+    make = ["make-world", "--preset", profile.preset, "--out", str(world), "--seed", str(seed)] + pool
+    stages: list[tuple[str, list[str], Path | None]] = [] if given_world else [("world", make, None)]
+    stages += [
+        ("world-stats", ["world-stats", str(world), "--out", str(stats), "--seed", str(seed)], stats),
         ("classifier", ["train-classifier", "--products", str(world / "products"), "--world", str(world)]
          + ["--out", str(clf), *profile.classifier], clf),
-    ][given_world:]  # fmt: skip
+    ]  # fmt: skip
     for p, proposals in (("gt", "gt"), ("ss", "selective-search")):
         args = ["cache-features", "--world", str(world), "--proposals", proposals, "--classifier", str(clf)]
         stages.append(("features-" + p, args + ["--out", str(stores[p])] + pool, None))
@@ -70,6 +85,7 @@ def demo_stages(
         stages.append(("tasks-" + kind, args + ["--seed", str(seed), "--out", str(tasks[kind])], tasks[kind]))
     for p in stores:
         settings = [f"train.total_steps={profile.steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
+        settings += profile.settings
         args = ["train", "--config", str(CONFIGS / profile.config), "--store", str(stores[p]), "--out", str(runs[p])]
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)], runs[p]))
     aic = out / "aic.npz"
@@ -90,7 +106,8 @@ def demo_stages(
         args = ["eval-subtasks", "--kind", kind, "--store", str(stores[p]), "--tasks", str(tasks[task_kind])]
         extra = ["--set", f"aic_weights={aic}"] if "aic" in methods else []
         stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common, *extra], folder))
-    stages.append(("report", ["report", str(evals), "--out", str(out / "report")], out / "report"))
+    report = ["report", str(evals), "--out", str(out / "report"), "--world-stats", str(stats)]
+    stages.append(("report", report, out / "report"))
     return stages
 
 
@@ -105,9 +122,15 @@ def demo_command(
     workers: int = typer.Option(2, help="Worker processes for the parallel stages."),
     world: Path = typer.Option(None, help="Use this AVD-format world (e.g. a real AVD release) instead of making one."),
 ) -> None:
-    """The main job: make-world → train-classifier → cache-features → train → eval → eval-subtasks → report."""
+    """The main job: make-world → world-stats → train-classifier → cache-features → train → eval → eval-subtasks →
+    report."""
     from avos_cli.main import app  # the demo runs the app's own commands
 
+    if world is not None:  # before anything is written: a wrong path leaves no demo folder behind
+        if not world.exists():
+            raise AvosError(f"--world {world}: the path does not exist; give the root folder of an AVD-format world "
+                            "(a real AVD release or an `avos make-world` output), or leave --world out.")  # fmt: skip
+        open_world(world)
     command = typer.main.get_command(app)
     done_dir = out / "stages"
     done_dir.mkdir(parents=True, exist_ok=True)

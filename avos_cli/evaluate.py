@@ -17,7 +17,8 @@ from avos.evaluation.subtasks import KINDS, evaluate_subtask
 
 from avos_cli.console import console, number_table, progress
 
-TASK_KINDS = {"search": (100, False), "approach": (50, True)}  # starts per pair, target in view (SPEC §5)
+# starts per pair, target in view (docs/task.md, "Baselines and evaluations")
+TASK_KINDS = {"search": (100, False), "approach": (50, True)}
 TEST_SPLITS = ("test_arrangement", "test_apartment")
 
 
@@ -83,6 +84,7 @@ def eval_command(
             table.add_row(name, group, str(r["episodes"]), _num(r["success_rate"]), f"{_num(lo)}–{_num(hi)}",
                           _num(r["mean_success_length"], 1), _num(r["spl"]))  # fmt: skip
     console.print(table)
+    console.print(f"Intervals {summary['intervals']}; none for fewer than 2 episodes.")
     console.print(f"Wrote {out / 'episodes.csv'} and {out / 'summary.json'}")
 
 

@@ -1,4 +1,5 @@
-"""`avos report`: Tables I–IV, Figs. 3–5 and animated episodes from evaluation outputs."""
+"""`avos report`: the verdict, Tables I–IV, Figs. 3–5, animated episodes and the world's pictures from
+evaluation outputs."""
 
 from __future__ import annotations
 
@@ -13,7 +14,10 @@ from avos_cli.console import console, progress
 def report_command(
     runs: list[Path] = typer.Argument(..., help="Output folders of `avos eval` / `avos eval-subtasks` (or above)."),
     out: Path = typer.Option(..., "--out", help="Report folder (report.md, report.html, PNGs, GIFs, data/*.csv)."),
-    episodes: bool = typer.Option(True, help="Replay one search episode per method (Fig. 3 snapshot and GIFs)."),
+    episodes: bool = typer.Option(True, help="Replay one search episode per method (posters and GIFs)."),
+    world_stats: Path = typer.Option(
+        None, "--world-stats", help="Output folder of `avos world-stats`: its contact sheet and maps end the report."
+    ),
 ) -> None:
     """Write the report: Markdown and one self-contained HTML page."""
     console.print(f"Report of {len(runs)} input folder(s) into [bold]{out}[/]")
@@ -23,7 +27,7 @@ def report_command(
         def update(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total, status="methods replayed")
 
-        page = build_report(runs, out, episodes=None if episodes else False, on_progress=update)
+        page = build_report(runs, out, None if episodes else False, update, world_stats)
     console.print(f"Wrote {out / 'report.md'} and [bold]{page}[/]")
 
 

@@ -15,7 +15,7 @@ from avos.dataset import open_world
 from avos.dataset.stats import by_difficulty, scan_stats
 from avos.fileio import write_bytes_atomic, write_json_atomic
 from avos.report.sheets import contact_sheet
-from avos.report.topdown import draw_topdown, read_layout
+from avos.report.topdown import scan_map
 from avos.synthetic.world import PRESETS, make_world, world_specs
 
 from avos_cli.console import console, number_table, progress
@@ -50,8 +50,9 @@ def world_stats_command(
     tasks: int = typer.Option(300, help="Random starts per scan for the calibration figures."),
     seed: int = typer.Option(0, help="Fixes the random starts."),
 ) -> None:
-    """Per-scan sizes, box counts and calibration figures; a contact sheet and a top-down map of each scan."""
+    """Per-scan sizes, box counts, images without depth and calibration figures; a contact sheet and maps."""
     w = open_world(world)
+    w.require_scans()
     out = out or world / "stats"
     console.print(f"World statistics of [bold]{world}[/] into [bold]{out}[/]")
     rows = []
@@ -61,8 +62,7 @@ def world_stats_command(
         for name in w.scan_names:
             scan = w.scan(name)
             rows.append(scan_stats(scan, tasks, seed))
-            topdown = draw_topdown(scan.positions[:, [0, 2]] / 1000.0, scan.headings, read_layout(scan.path))
-            ok, png = cv2.imencode(".png", topdown[..., ::-1])
+            ok, png = cv2.imencode(".png", scan_map(scan)[..., ::-1])
             write_bytes_atomic(out / f"map_{name}.png", png.tobytes())
             bar.update(task, advance=1, status=name)
     summary = by_difficulty(rows, difficulty)
@@ -70,14 +70,16 @@ def world_stats_command(
     ok, png = cv2.imencode(".png", contact_sheet(w, seed=seed)[..., ::-1])
     write_bytes_atomic(out / "contact_sheet.png", png.tobytes())
     table = number_table(
-        "scans", ("scan", "difficulty", "images", "positions", "boxes/img", "no box", "360° turn", "walk 125")
+        "scans",
+        ("scan", "difficulty", "images", "positions", "boxes/img", "no box", "no depth", "360° turn", "walk 125"),
     )
     for r in rows:
         table.add_row(r["scan"], difficulty[r["scan"]], str(r["images"]), str(r["positions"]),
-                      f"{r['boxes_per_image']:.2f}", f"{r['share_without_box']:.2f}", f"{r['turn_360']:.2f}",
+                      f"{r['boxes_per_image']:.2f}", f"{r['share_without_box']:.2f}",
+                      f"{r['share_without_depth']:.3f}", f"{r['turn_360']:.2f}",
                       f"{r['random_walk_125']:.2f}")  # fmt: skip
     console.print(table)
-    title = "calibration by difficulty (SPEC §6 targets: turn .90/.89/.56, walk .99/.99/.80)"
+    title = "calibration by difficulty (targets of docs/task.md: turn .90/.89/.56, walk .99/.99/.80)"
     table = number_table(title, ("difficulty", "scans", "360° turn", "walk 125"))
     for level, r in summary.items():
         table.add_row(level, str(r["scans"]), f"{r['turn_360']:.3f}", f"{r['random_walk_125']:.3f}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -57,6 +58,7 @@ def test_store_round_trip(gt_store, world_dir):  # noqa: F811
     np.testing.assert_allclose(features.positions[:12, 0], 0.0)
     np.testing.assert_allclose(features.positions[12:, 0], 0.4)  # metres
     assert features.image_names == scan.image_names
+    assert features.present_names == list(scan.present_names)  # the targets a task may have
     # GT proposals: every class has a top box, on one of the image's GT boxes
     assert (features.crop_index >= 0).all() and features.crop_index.max() == len(features.crops) - 1
     for i in range(n):
@@ -86,6 +88,20 @@ def test_second_run_skips_and_damage_is_redone(gt_store, world_dir, classifier_f
     summary = cache_features(job)
     assert summary["computed"] == ["Home_002_1"]
     assert tree_digest(gt_store) == before
+
+
+def test_schema_1_scans_get_their_present_instances(gt_store, world_dir, classifier_file, tmp_path):  # noqa: F811
+    old = tmp_path / "old"
+    shutil.copytree(gt_store, old)
+    path = old / "Home_001_1" / "manifest.json"
+    manifest = json.loads(path.read_text())
+    del manifest["present_instances"]
+    path.write_text(json.dumps(manifest | {"schema_version": 1}))
+    with pytest.raises(AvosError, match="schema version 1 is not 2.*cache-features"):
+        open_scan_features(old / "Home_001_1")
+    summary = cache_features(CacheJob(str(world_dir), "gt", str(classifier_file), str(old)))
+    assert summary["computed"] == [] and "Home_001_1" in summary["skipped"]
+    assert tree_digest(old) == tree_digest(gt_store)
 
 
 def test_other_settings_and_schema_are_refused(gt_store, tmp_path):

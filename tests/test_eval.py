@@ -82,6 +82,17 @@ def test_mean_interval_is_student_t():
     assert math.isnan(mean_interval([3])[1]) and math.isnan(mean_interval([])[0])
 
 
+def test_intervals_stay_in_the_quantitys_range_and_need_two_episodes():
+    mean, lo, hi = mean_interval([4, 6], bounds=(1.0, 5.5))
+    assert mean == 5 and lo == 1.0 and hi == 5.5  # the t interval is 5 ± 12.7
+    two = episode_summary([{"success": True, "steps": 1, "shortest": 1}, {"success": True, "steps": 11, "shortest": 1}])
+    assert two["mean_success_length_ci"][0] == 1.0 and two["mean_success_length_ci"][1] > 6  # t alone: -57.5
+    assert 0.0 <= two["spl_ci"][0] and two["spl_ci"][1] == 1.0  # SPL .55 ± 5.7 before clipping
+    one = episode_summary([{"success": True, "steps": 3, "shortest": 2}])
+    assert one["success_rate"] == 1.0 and one["spl"] == pytest.approx(2 / 3)
+    assert one["success_rate_ci"] == one["mean_success_length_ci"] == one["spl_ci"] == [None, None]
+
+
 def test_spl_of_single_episodes():
     assert spl(True, 4, 4) == 1.0
     assert spl(True, 3, 6) == 0.5

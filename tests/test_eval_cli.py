@@ -43,7 +43,7 @@ def test_make_tasks_draws_per_test_scan_and_present_object(tiny_world, tiny_worl
     assert set(pairs.values()) == {per_pair}
     for scan in test_scans:
         s = tiny_world.scan(scan)
-        present = {o for o in TEST_OBJECTS if any(s.in_view(i, INSTANCE_IDS[o]) for i in range(len(s)))}
+        present = {o for o in TEST_OBJECTS if o in s.present_names and any(s.has_box[:, INSTANCE_IDS[o]])}
         assert {o for (sc, o) in pairs if sc == scan} == present
     if kind == "approach":
         assert all(tiny_world.scan(t.scan).in_view(tiny_world.scan(t.scan).image_index(t.start),

@@ -1,11 +1,13 @@
-"""`avos report`: Tables I–IV from evaluation summaries (best in bold), a self-contained HTML page, the
-figures, replayed episodes as GIFs, and the refusals of folders that hold no evaluation."""
+"""`avos report`: the verdict, Tables I–IV from evaluation summaries (best in bold), a self-contained HTML page,
+the figures (display names in their legends), replayed episodes as posters and GIFs, the world's pictures, and
+the refusals of folders that hold no evaluation."""
 
 import csv
 import re
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 from avos import AvosError
 from avos.evaluation.metrics import mean_interval, wilson_interval
@@ -17,6 +19,7 @@ from avos.report.build import build_report
 from avos.report.episodes import GIF_FRAMES, choose_episode, replay
 from avos.report.inputs import find_outputs
 from avos.report.tables import fmt_rate
+from avos.report.verdict import newcombe_interval, paired_bootstrap
 from PIL import Image
 from typer.testing import CliRunner
 
@@ -195,20 +198,29 @@ def test_episodes_replay_the_csv_and_animate(tmp_path):
         rows = {r["method"]: r for r in csv.DictReader(fh) if int(r["task"]) == choice.index}
     for e in episodes:  # the replay is the CSV's episode
         assert e.steps == int(rows[e.method]["steps"]) and str(e.success) == rows[e.method]["success"]
-        assert len(e.frames) == e.steps + 1
+        assert len(e.frames) == min(e.steps + 1, GIF_FRAMES)
     (tmp_path / "run").mkdir()  # a training run's summary beside the eval is passed over
     (tmp_path / "run" / "summary.json").write_text('{"seeds": []}')
     page = build_report([tmp_path], tmp_path / "report")  # the parent folder finds the eval
-    gifs = sorted((tmp_path / "report" / "episodes").glob("*.gif"))
-    assert len(gifs) == 2
+    folder = tmp_path / "report" / "episodes"
+    gifs = sorted(folder.glob("*.gif"))
+    assert [g.name for g in gifs] == ["0_random.gif", "1_random-threshold.gif"]
     longest = max(episodes, key=lambda e: e.steps)
     assert longest.steps >= 2
     with Image.open(gifs[[e.method for e in episodes].index(longest.method)]) as gif:
         assert gif.n_frames == min(longest.steps + 1, GIF_FRAMES) and gif.n_frames > 1
-    with Image.open(tmp_path / "report" / "fig3_snapshot.png") as snapshot:
-        assert snapshot.size == (960, 560)
+        assert gif.size[0] >= 800  # its text is readable without zooming
+    for e, gif in zip(episodes, gifs, strict=True):  # each poster is its episode's last frame, at full size
+        with Image.open(gif.with_suffix(".png")) as poster:
+            assert poster.size == (960, 560) and np.array_equal(np.asarray(poster.convert("RGB")), e.last)
     text = page.read_text()
-    assert text.count("data:image/gif;base64,") == 2 and "data:image/png;base64," in text
+    assert text.count("data:image/gif;base64,") == 2 and text.count("<details>") == 2
+    # the poster shows first, its GIF under it; captions use display names
+    assert text.index("Fig. 3-style snapshot: Random, its last frame") < text.index("data:image/gif;base64,")
+    assert "Random + threshold, its last frame" in text
+    markdown = (tmp_path / "report" / "report.md").read_text()
+    assert "](episodes/0_random.png)](episodes/0_random.gif)" in markdown  # the poster links to its GIF
+    assert (folder / "map_legend.png").is_file() and "](episodes/map_legend.png)" in markdown
 
 
 def test_several_runs_of_the_agent_get_a_row_each(tmp_path):
@@ -251,3 +263,90 @@ def test_cli(outputs, tmp_path):
     (tmp_path / "empty").mkdir()
     result = CliRunner().invoke(app, ["report", str(tmp_path / "empty"), "--out", str(tmp_path / "r2")])
     assert result.exit_code == 2 and "holds no summary.json" in result.output
+    args = ["report", str(outputs[0]), "--out", str(tmp_path / "r3"), "--world-stats", str(tmp_path / "empty")]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2 and "no contact_sheet.png" in result.output
+
+
+def test_figure_legends_use_display_names(outputs, tmp_path, monkeypatch):
+    import avos.evaluation.subtasks as subtasks
+
+    legends, write = {}, subtasks.write_png_atomic
+
+    def capture(path, fig):
+        legends[Path(path).name] = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts]
+        write(path, fig)
+
+    monkeypatch.setattr(subtasks, "write_png_atomic", capture)
+    build_report(outputs, tmp_path / "r", episodes=False)
+    assert legends["fig4_exploration.png"] == ["Ours", "Rotating"]
+    assert legends["fig5_approaching.png"] == ["Ours (successful)", "Ours (unsuccessful)", "AIC"]
+
+
+def search_output(folder: Path, wins: dict[str, list[bool]]) -> Path:
+    """A search eval on the new arrangement: method → success per task (task k is the same task for all)."""
+    rows = [{"task": k, "repeat": 0, "method": m, "scenario": "test_arrangement", "difficulty": "simple",
+             "success": won, "steps": 10, "shortest": 5} for m, outcomes in wins.items()
+            for k, won in enumerate(outcomes)]  # fmt: skip
+    return write_output(folder, "search", "gt", rows, summarize_search(rows, list(wins)))
+
+
+def verdict_lines(markdown: str) -> list[str]:
+    lines = markdown.splitlines()
+    return lines[lines.index("## Verdict") : lines.index("**Inputs.**")]
+
+
+def test_verdict_pairs_the_tasks(tmp_path):
+    # both succeed on the same 20 of 40 tasks, the agent on 4 more: paired, a clear gain; unpaired, none
+    base = [k < 20 for k in range(40)]
+    folder = search_output(tmp_path / "eval", {OURS: [k < 24 for k in range(40)], "random-threshold": base,
+                                               "random": [k < 3 for k in range(40)]})  # fmt: skip
+    build_report([folder], tmp_path / "r", episodes=False)
+    lines = verdict_lines((tmp_path / "r" / "report.md").read_text())
+    table_one = lines.index("- **Table I**: of 1 cell (success rates), the agent is better than the best baseline in "
+                            "1, worse in 0, not clearly different in 0.")  # fmt: skip
+    cell = lines[table_one + 1]
+    assert cell.startswith("  - New object arrangement · Ground truth: Ours .600 vs Random + threshold .500, +.100")
+    assert "paired bootstrap over 40 tasks" in cell and cell.endswith(": better.")
+    unpaired = newcombe_interval(0.6, wilson_interval(24, 40), 0.5, wilson_interval(20, 40))
+    assert unpaired[0] < 0  # the same rates as independent samples would not separate
+
+
+def test_verdict_says_worse_and_falls_back_to_newcombe(report):
+    lines = verdict_lines((report[0] / "report.md").read_text())
+    table_one = [line for line in lines if line.startswith("  - New object arrangement")]
+    # RPN: Bayesian .500 against ours .250, on the same 4 tasks
+    assert table_one[0].startswith("  - New object arrangement · RPN (selective search): Ours .250 vs Bayesian .500")
+    assert "paired bootstrap over 4 tasks" in table_one[0]
+    # the termination rows carry no task column: Newcombe's interval, named
+    term = next(line for line in lines if line.startswith("  - Ground truth: Ours .750 vs Certainty threshold .500"))
+    assert "Newcombe's interval from the two rates' Wilson intervals, unpaired" in term
+    assert term.endswith(": no clear difference.")
+
+
+def test_paired_bootstrap_and_newcombe_intervals():
+    # Newcombe (1998), Table II, example (a): 56/70 - 48/80, method 10: 0.0524 to 0.3339
+    lo, hi = newcombe_interval(56 / 70, wilson_interval(56, 70), 48 / 80, wilson_interval(48, 80))
+    assert (round(lo, 4), round(hi, 4)) == (0.0524, 0.3339)
+    ours, base = np.array([1, 1, 0, 1, 0, 1, 1, 1.0]), np.array([1, 0, 0, 1, 0, 0, 1, 0.0])
+    lo, hi = paired_bootstrap(ours, base)
+    assert lo <= (ours - base).mean() <= hi and 0 <= lo and hi <= 1  # differences of 0/1 successes stay in [0, 1]
+    assert paired_bootstrap(ours, base) == (lo, hi)  # seeded: the same report every time
+    assert paired_bootstrap(ours, ours) == (0.0, 0.0) and paired_bootstrap(ours[:1], base[:1]) is None
+
+
+def test_world_pictures_end_the_report(outputs, tmp_path):
+    stats = tmp_path / "stats"
+    stats.mkdir()
+    for name in ("contact_sheet.png", "map_Home_001_1.png", "map_Home_002_1.png"):
+        Image.new("RGB", (8, 8)).save(stats / name)
+    page = build_report(outputs, tmp_path / "r", episodes=False, world_stats=stats)
+    text = page.read_text()
+    assert text.count("data:image/png;base64,") == 2 + 3  # Figs. 4 and 5, the sheet and two maps
+    assert text.index("<h2>World</h2>") > text.index('id="table1"') and "Home_002_1: top-down map." in text
+    markdown = (tmp_path / "r" / "report.md").read_text()
+    assert "](world/contact_sheet.png)" in markdown and "](world/map_Home_002_1.png)" in markdown
+    (stats / "contact_sheet.png").unlink()
+    with pytest.raises(AvosError, match=f"{stats}: no contact_sheet.png"):
+        build_report(outputs, tmp_path / "r2", episodes=False, world_stats=stats)
+    assert not (tmp_path / "r2").exists()  # refused before anything is written

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from avos.dataset import load_scan
+from avos import AvosError
+from avos.dataset import load_scan, open_world
 from avos.dataset.instances import TEST_OBJECTS, group_of, scan_name_of_image
+from avos.perception.cache import _scans_to_build
 from avos.synthetic import appearance
 from avos.synthetic.scan import ScanSpec, generate_scan
 from avos.synthetic.world import PRESETS, world_specs
@@ -138,6 +140,8 @@ def test_cli_world_and_stats(tiny_world_path, tmp_path):
     )
     for r in stats["scans"]:
         assert 0 <= r["turn_360"] <= r["random_walk_125"] <= 1
+        assert r["share_without_depth"] == 0  # every view has some depth reading
+    assert "no depth" in result.output and "SPEC" not in result.output
     assert (tmp_path / "contact_sheet.png").stat().st_size > 1000
     assert all((tmp_path / f"map_{s}.png").is_file() for s in (r["scan"] for r in stats["scans"]))
 
@@ -145,3 +149,16 @@ def test_cli_world_and_stats(tiny_world_path, tmp_path):
 def test_unknown_preset_is_refused(tmp_path):
     result = CliRunner().invoke(app, ["make-world", "--preset", "huge", "--out", str(tmp_path / "w")])
     assert result.exit_code == 2 and "unknown preset 'huge'" in result.output
+
+
+def test_world_stats_without_a_complete_scan_gives_the_cache_features_error(tiny_world_path, tmp_path):
+    folder = tmp_path / "partial"
+    (folder / "Home_101_1" / "jpg_rgb").mkdir(parents=True)  # a scan folder without annotations.json
+    (folder / "instance_id_map.txt").write_text((tiny_world_path / "instance_id_map.txt").read_text())
+    result = CliRunner().invoke(app, ["world-stats", str(folder), "--out", str(tmp_path / "stats")])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    message = f"{folder}: no scan folders (Home_001_1/annotations.json, ...); check the path."
+    assert " ".join(result.output.split()) == f"Error: {message}"
+    with pytest.raises(AvosError) as error:
+        _scans_to_build(open_world(folder), None)  # what cache-features says there
+    assert str(error.value) == message

@@ -3,12 +3,14 @@
 import numpy as np
 import pytest
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, TRAINING_OBJECTS
+from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES, TRAINING_OBJECTS
 from avos.env import Task, load_tables
 from avos.env.rules import EnvConfig
-from avos.env.synthetic import write_synthetic_store
+from avos.env.synthetic import synthetic_scan_features, write_synthetic_store
 from avos.env.tasks import TrainingPool
 from avos.evaluation import make_tasks, read_tasks, write_tasks
+from avos.store import ARRAY_DTYPES, write_scan_features, write_store_info
+from avos.training import validation_tasks
 
 TASKS = [
     Task("Home_005_2", "mahatma_rice", "000520000010101.jpg"),
@@ -111,3 +113,40 @@ def test_make_tasks_draws_starts_per_present_pair(tables):
         s = tables.scan_index(task.scan)
         image = tables.image_index(s, task.start)
         assert tables.in_view[image * 33 + INSTANCE_IDS[task.target] - 1]
+
+
+@pytest.fixture(scope="module")
+def lookalike_tables(tmp_path_factory):
+    """One training scan where only softsoap_white and red_cup stand: the soap group is in view (white is
+    there), so the store's group-level ``in_view`` marks softsoap_gold and softsoap_clear as well."""
+    scan = "Home_001_1"
+    f = synthetic_scan_features(scan, side=3, dim=4, rng=np.random.default_rng(1))
+    in_view = np.zeros_like(f.in_view)
+    soap = [INSTANCE_IDS[n] - 1 for n in ("softsoap_clear", "softsoap_gold", "softsoap_white")]
+    in_view[: len(in_view) // 2, soap] = True
+    in_view[len(in_view) // 2 :, INSTANCE_IDS["red_cup"] - 1] = True
+    in_view[0, INSTANCE_IDS["mahatma_rice"] - 1] = True  # in view but not in the present list: not a target
+    arrays = {name: getattr(f, name) for name in ARRAY_DTYPES} | {"in_view": in_view}
+    root = tmp_path_factory.mktemp("lookalike") / "store"
+    write_scan_features(root / scan, scan, f.image_names, arrays, {"proposals": "gt"}, ["softsoap_white", "red_cup"])
+    write_store_info(root, {"proposals": "gt", "splits": {"train": {scan: ""}}})
+    return load_tables(root, [scan], EnvConfig())
+
+
+WHITE_AND_CUP = {"softsoap_white", "red_cup"}
+
+
+def test_training_draws_target_present_instances_only_not_their_lookalikes(lookalike_tables):
+    pool = TrainingPool.build(lookalike_tables, ["Home_001_1"])
+    _, rows = pool.sample(lookalike_tables, np.random.default_rng(0).random((2000, 3)))
+    assert {INSTANCE_NAMES[r] for r in rows} == WHITE_AND_CUP
+    tasks = validation_tasks(lookalike_tables, count=200, seed=3)
+    assert {t.target for t in tasks} == WHITE_AND_CUP
+
+
+def test_make_tasks_targets_present_instances_only(lookalike_tables):
+    objects = ["softsoap_gold", "softsoap_white", "softsoap_clear", "red_cup", "mahatma_rice"]
+    tasks = make_tasks(lookalike_tables, ["Home_001_1"], objects, starts_per_pair=4, seed=0)
+    assert [t.target for t in tasks] == ["softsoap_white"] * 4 + ["red_cup"] * 4
+    with pytest.raises(AvosError, match="shows any of the"):
+        TrainingPool.build(lookalike_tables, ["Home_001_1"], ["softsoap_gold", "softsoap_clear"])

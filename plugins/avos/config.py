@@ -1,10 +1,12 @@
 """Typed configuration: pydantic models loaded from YAML, with ``--set key=value`` overrides.
 
-Unknown keys and bad values are refused with one sentence that names the file and the key.
+Unknown keys and bad values are refused with one sentence that names where the key came from (the YAML file,
+or ``--set``), the key, and for an unknown key the nearest valid one.
 """
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -79,15 +81,50 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
             raise AvosError(f"{path}: not valid YAML ({exc.__class__.__name__}); fix the file.") from exc
         if not isinstance(data, dict):
             raise AvosError(f"{path}: the top level must be a mapping of keys to values.")
-    data = _merge(data, parse_overrides(overrides))
+    extra = parse_overrides(overrides)
+    data = _merge(data, extra)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
-        key = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        loc = tuple(str(p) for p in err["loc"])
+        key = ".".join(loc) or "(top level)"
+        where = "--set" if _holds(extra, loc) else source
         if err["type"] == "extra_forbidden":
-            raise AvosError(f"{source}: unknown config key '{key}'; remove it or check its spelling.") from exc
-        raise AvosError(f"{source}: bad value for '{key}': {err['msg']}.") from exc
+            near = nearest_key(model, loc)
+            hint = f"did you mean '{near}'?" if near else "remove it or check its spelling."
+            raise AvosError(f"{where}: unknown config key '{key}'; {hint}") from exc
+        raise AvosError(f"{where}: bad value for '{key}': {err['msg']}.") from exc
+
+
+def _holds(tree: dict, loc: tuple[str, ...]) -> bool:
+    """Whether the nested dict ``tree`` sets the dotted key ``loc`` (or a key inside it)."""
+    node: Any = tree
+    for key in loc:
+        if not isinstance(node, dict) or key not in node:
+            return False
+        node = node[key]
+    return bool(loc)
+
+
+def nearest_key(model: type[BaseModel], loc: tuple[str, ...]) -> str | None:
+    """The valid dotted key nearest in spelling to the unknown key ``loc`` of ``model``, or None.
+
+    Parameters
+    ----------
+    model
+        The config model.
+    loc
+        The unknown key's path (``("train", "totl_steps")``); its parents must be sections of ``model``.
+    """
+    section: Any = model
+    for key in loc[:-1]:
+        field = section.model_fields.get(key) if isinstance(section, type) else None
+        section = field.annotation if field is not None else None
+        if not (isinstance(section, type) and issubclass(section, BaseModel)):
+            return None
+    close = difflib.get_close_matches(loc[-1], list(section.model_fields), n=1)
+    return ".".join((*loc[:-1], close[0])) if close else None
 
 
 def dump_config(config: BaseModel) -> str:

@@ -33,6 +33,14 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def remove_leftovers(folder: str | os.PathLike) -> None:
+    """Delete the temporary folders (``.<name>.<random>.tmp``) that :func:`atomic_path` blocks cut short by a
+    killed process leave in ``folder``."""
+    folder = Path(folder)
+    for leftover in folder.glob(".*.tmp") if folder.is_dir() else ():
+        shutil.rmtree(leftover, ignore_errors=True)
+
+
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
     with atomic_path(path) as tmp:

@@ -2,12 +2,17 @@
 
 Units must be independent and write their outputs atomically, so any unit can be re-run anywhere.
 Local worker processes by default; ``workers=1`` runs in this process (easy to debug and profile).
+
+Ctrl-C (``KeyboardInterrupt``) reaches only this process: the workers ignore it. :func:`run_units` then cancels
+the units not started, ends the workers at once (a unit cut short leaves no output that looks whole) and raises
+the ``KeyboardInterrupt`` on, so a command stops promptly and keeps the units that finished.
 """
 
 from __future__ import annotations
 
 import functools
 import multiprocessing as mp
+import signal
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -35,10 +40,34 @@ def run_units(fn: Callable[..., T], units: Iterable[tuple[Any, ...]], workers: i
             yield i, fn(*unit)
         return
     # "spawn" keeps workers free of the parent's torch/OpenMP thread state.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint)
+    try:
         futures = {pool.submit(fn, *unit): i for i, unit in enumerate(units)}
         for future in as_completed(futures):
             yield futures[future], future.result()
+    except (KeyboardInterrupt, GeneratorExit):  # Ctrl-C, or the caller stopped reading (its own Ctrl-C)
+        stop_now(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True)
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (a worker would print a traceback and go on)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def stop_now(pool: ProcessPoolExecutor) -> None:
+    """Cancel the pool's units not started and end its workers without waiting for the running ones.
+
+    Parameters
+    ----------
+    pool
+        The executor; shut down on return.
+    """
+    for process in list((pool._processes or {}).values()):  # no public way to end workers before Python 3.14
+        process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)  # the pool sees its workers gone and fails what is left
 
 
 class _Reporter:

@@ -3,13 +3,13 @@
 Layout (one store = one proposal type)::
 
     STORE/store.json            {"schema_version", "proposals", "embedding_model", "splits", ...}
-    STORE/<scan>/manifest.json  schema version, settings, checksums, shapes, image names
+    STORE/<scan>/manifest.json  schema version, settings, checksums, shapes, image names, present instances
     STORE/<scan>/<array>.npy    the arrays below, memory-mapped on open
 
 Arrays of a scan (N images, C = 33 classes, D embedding width):
 
 ``objects``     float32 [N, C, 4]  per class: centre x / W, centre y / H, size w·h/(W·H), confidence;
-                                   a class with no proposal has -1, -1, -1, 0 (SPEC §2)
+                                   a class with no proposal has -1, -1, -1, 0 (docs/task.md, "What the agent observes")
 ``top_boxes``   float32 [N, C, 4]  that proposal's box (xmin, ymin, xmax, ymax) in image pixels, -1 if none
 ``view``        float16 [N, D]     embedding of the whole image
 ``crop_index``  int32   [N, C]     row of ``crops`` holding the class's top-box crop embedding, -1 if none
@@ -25,15 +25,17 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from avos import AvosError
+from avos.dataset.instances import INSTANCE_NAMES, target_rows
 from avos.fileio import atomic_path, write_json_atomic
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: manifests list the scan's present instances (``present_instances``)
 ARRAY_DTYPES: dict[str, str] = {
     "objects": "float32",
     "top_boxes": "float32",
@@ -60,7 +62,8 @@ def file_sha256(path: Path) -> str:
 
 @dataclass
 class ScanFeatures:
-    """One scan's features, memory-mapped. Attributes are the arrays of the module docstring."""
+    """One scan's features, memory-mapped: the arrays of the module docstring, and ``present_names``, the
+    instances the scan holds (its ``present_instance_names.txt``): the objects a task may target."""
 
     scan: str
     path: Path
@@ -76,10 +79,15 @@ class ScanFeatures:
     moves: np.ndarray
     positions: np.ndarray
     headings: np.ndarray
+    present_names: list[str]
 
     @property
     def num_images(self) -> int:
         return len(self.image_names)
+
+    def target_rows(self) -> np.ndarray:
+        """Int64 class rows a task may target: :func:`avos.dataset.instances.target_rows` of the scan."""
+        return target_rows(self.present_names, self.in_view)
 
     def image_index(self, name: str) -> int:
         """Index of an image by its RGB file name (with or without ``.jpg``)."""
@@ -98,6 +106,7 @@ def write_scan_features(
     image_names: list[str],
     arrays: dict[str, np.ndarray],
     settings: dict,
+    present_names: Sequence[str] | None = None,
 ) -> None:
     """Write one scan's features atomically: the folder appears whole, with its manifest, or not at all.
 
@@ -114,7 +123,12 @@ def write_scan_features(
     settings
         What the features depend on (proposal method, embedding model, classifier checksum, source
         checksum, ...): a store is only reused when these match.
+    present_names
+        The instances the scan holds (its ``present_instance_names.txt``); ``None``, for stores made up by
+        hand: the instances whose class is in view somewhere (``arrays["in_view"]``).
     """
+    if present_names is None:
+        present_names = [INSTANCE_NAMES[row] for row in np.flatnonzero(np.asarray(arrays["in_view"]).any(0))]
     missing = sorted(set(ARRAY_DTYPES) - set(arrays))
     if missing:
         raise ValueError(f"write_scan_features: missing arrays {missing}")
@@ -135,6 +149,7 @@ def write_scan_features(
             "settings": settings,
             "image_names": list(image_names),
             "arrays": entries,
+            "present_instances": list(present_names),
         }
         write_json_atomic(tmp / "manifest.json", manifest)
 
@@ -166,15 +181,46 @@ def check_settings(manifest: dict, expected: dict, where: str | Path) -> None:
 
 def verify_scan_features(scan_dir: str | Path) -> bool:
     """True when every array matches its manifest checksum (a full read: for resume and checks)."""
-    scan_dir = Path(scan_dir)
     try:
         manifest = read_manifest(scan_dir)
     except AvosError:
         return False
+    return _arrays_match(Path(scan_dir), manifest)
+
+
+def _arrays_match(scan_dir: Path, manifest: dict) -> bool:
     for name, entry in manifest["arrays"].items():
         path = scan_dir / f"{name}.npy"
         if not path.is_file() or file_sha256(path) != entry["sha256"]:
             return False
+    return True
+
+
+def upgrade_scan_features(scan_dir: str | Path, expected: dict, present_names: Sequence[str]) -> bool:
+    """Bring a complete schema-1 scan folder to the current schema without recomputing its arrays.
+
+    Schema 2 only adds the scan's present instances to the manifest, so a schema-1 folder built with the
+    ``expected`` settings whose arrays verify gets them written in (atomically).
+
+    Returns
+    -------
+    bool
+        Whether the folder was upgraded (``False``: not a verified schema-1 folder with these settings).
+    """
+    path = Path(scan_dir) / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    if manifest.get("schema_version") != 1:
+        return False
+    try:
+        check_settings(manifest, expected, path)
+    except AvosError:
+        return False
+    if not _arrays_match(Path(scan_dir), manifest):
+        return False
+    write_json_atomic(path, manifest | {"schema_version": SCHEMA_VERSION, "present_instances": list(present_names)})
     return True
 
 
@@ -207,7 +253,12 @@ def open_scan_features(scan_dir: str | Path, expected: dict | None = None, verif
             raise AvosError(f"{path}: shape or dtype differs from the manifest; {RERUN}.")
         arrays[name] = arr
     return ScanFeatures(
-        scan=manifest["scan"], path=scan_dir, manifest=manifest, image_names=manifest["image_names"], **arrays
+        scan=manifest["scan"],
+        path=scan_dir,
+        manifest=manifest,
+        image_names=manifest["image_names"],
+        present_names=manifest["present_instances"],
+        **arrays,
     )
 
 

@@ -54,7 +54,7 @@ class NetSettings(Strict):
 
 
 class DRQNSettings(Strict):
-    """Learning settings, as :class:`sb3_drqn.DRQN` arguments (defaults: the paper's, SPEC §4)."""
+    """Learning settings, as :class:`sb3_drqn.DRQN` arguments (defaults: the paper's, docs/task.md ("The network"))."""
 
     learning_rate: float = 1e-5
     buffer_size: int = 7500

@@ -4,24 +4,41 @@ loading a model trained on index observations as one that takes the table rows t
 from __future__ import annotations
 
 import pathlib
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
-from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 
-from sb3_drqn.policies import RecurrentDuelingQPolicy
+from sb3_drqn.policies import RecurrentDuelingQPolicy, check_observation_space
 
 Model = TypeVar("Model", bound=BaseAlgorithm)
+
+
+def checked_env(env: GymEnv | str | None, verbose: int, algorithm: str) -> GymEnv | None:
+    """The env (an id made into one), refused unless the Q-network can encode its observations and its actions
+    are Discrete."""
+    env = maybe_make_env(env, verbose)
+    if env is not None:
+        check_observation_space(env.observation_space, algorithm)
+        if not isinstance(env.action_space, spaces.Discrete):
+            raise ValueError(f"{algorithm} needs a Discrete action space, not {env.action_space}.")
+    return env
 
 
 class RecurrentQMixin:
     """Acting of a recurrent Q-learner on SB3's base classes: ``predict`` as sb3-contrib's RecurrentPPO has it,
     a linear ε schedule over environment steps, and the training envs' LSTM state."""
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpLstmPolicy": RecurrentDuelingQPolicy,
+        "MultiInputLstmPolicy": RecurrentDuelingQPolicy,
+    }
 
     policy: RecurrentDuelingQPolicy
     n_envs: int

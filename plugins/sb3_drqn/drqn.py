@@ -11,15 +11,13 @@ from __future__ import annotations
 
 import io
 import pathlib
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import obs_as_tensor, polyak_update
@@ -27,8 +25,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_drqn.buffers import SAMPLERS, EpisodeBatch, EpisodeReplayBuffer
-from sb3_drqn.common import RecurrentQMixin
-from sb3_drqn.policies import RecurrentDuelingQPolicy, check_observation_space, reset_states
+from sb3_drqn.common import RecurrentQMixin, checked_env
+from sb3_drqn.policies import RecurrentDuelingQPolicy, reset_states
 
 SelfDRQN = TypeVar("SelfDRQN", bound="DRQN")
 
@@ -93,10 +91,6 @@ class DRQN(RecurrentQMixin, OffPolicyAlgorithm):
         As in every SB3 algorithm; ``device="auto"`` trains on the GPU when there is one.
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpLstmPolicy": RecurrentDuelingQPolicy,
-        "MultiInputLstmPolicy": RecurrentDuelingQPolicy,
-    }
     policy: RecurrentDuelingQPolicy
     replay_buffer: EpisodeReplayBuffer
 
@@ -134,11 +128,7 @@ class DRQN(RecurrentQMixin, OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        env = maybe_make_env(env, verbose)  # an env id becomes an env here, so that its spaces can be checked
-        if env is not None:
-            check_observation_space(env.observation_space)
-            if not isinstance(env.action_space, spaces.Discrete):
-                raise ValueError(f"DRQN needs a Discrete action space, not {env.action_space}.")
+        env = checked_env(env, verbose, "DRQN")
         if sampler not in SAMPLERS:
             raise ValueError(f"sampler={sampler!r} is unknown; use one of {SAMPLERS}.")
         if loss not in LOSSES:

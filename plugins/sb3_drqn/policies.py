@@ -1,4 +1,4 @@
-"""Recurrent dueling Q-network and the SB3 policy that holds its online and target copies.
+"""Recurrent dueling Q-network and the SB3 policy that holds it (with a target copy for DRQN).
 
 Data path of one step (``net_arch`` keys in brackets)::
 
@@ -11,6 +11,11 @@ Data path of one step (``net_arch`` keys in brackets)::
 ``row_mlp={key: [sizes]}`` treats a 2-d Box key as a set of rows (DeepSets style): one MLP, shared by all
 rows, encodes each row, and the branch gets the max and the mean over rows of those codes. A feature that means
 the same in every row (say a flag and a score) is then learned once instead of once per row.
+
+``layer_norm=True`` puts a LayerNorm after every hidden Linear layer (before its activation), as PQN does to learn
+without a target network. ``forward(obs, states, episode_starts)`` runs sequences that hold several episodes,
+resetting the LSTM state to zeros where one starts (PQN's rollouts); without ``episode_starts`` a sequence is one
+episode (DRQN's replay).
 
 ``post_lstm`` is an MLP shared by both streams, between the LSTM and the stream MLPs. The paper's "FC 2048
 split 1024/1024 into the two streams" is the same function as ``post_lstm=[], value=[1024], advantage=[1024]``

@@ -20,24 +20,22 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm, maybe_make_env
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import obs_as_tensor, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_drqn.common import RecurrentQMixin
+from sb3_drqn.common import RecurrentQMixin, checked_env
 from sb3_drqn.policies import (
     RecurrentDuelingQPolicy,
     as_dict,
-    check_observation_space,
     epsilon_greedy,
     masked_max,
 )
@@ -165,10 +163,6 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         As in every SB3 algorithm; ``device="auto"`` trains on the GPU when there is one.
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpLstmPolicy": RecurrentDuelingQPolicy,
-        "MultiInputLstmPolicy": RecurrentDuelingQPolicy,
-    }
     policy: RecurrentDuelingQPolicy
 
     def __init__(
@@ -195,11 +189,7 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        env = maybe_make_env(env, verbose)
-        if env is not None:
-            check_observation_space(env.observation_space, "PQN")
-            if not isinstance(env.action_space, spaces.Discrete):
-                raise ValueError(f"PQN needs a Discrete action space, not {env.action_space}.")
+        env = checked_env(env, verbose, "PQN")
         if loss not in LOSSES:
             raise ValueError(f"loss={loss!r} is unknown; use one of {sorted(LOSSES)}.")
         for name, value in (("n_steps", n_steps), ("n_epochs", n_epochs), ("n_minibatches", n_minibatches)):

@@ -1,4 +1,5 @@
-"""AVD-format scans (SPEC §1): read them (:mod:`.scan`, :mod:`.world`) and write them (:mod:`.writer`)."""
+"""AVD-format scans (docs/task.md, "Scans on disk"): read them (:mod:`.scan`, :mod:`.world`) and write them
+(:mod:`.writer`)."""
 
 from avos.dataset.scan import DEFAULT_INTRINSICS, Intrinsics, Scan, load_scan
 from avos.dataset.world import World, open_world

@@ -1,6 +1,9 @@
-"""The 33 AVD instances, look-alike groups, box difficulty, image names and the paper's splits (SPEC §1)."""
+"""The 33 AVD instances, look-alike groups, box difficulty, image names and the paper's splits (docs/task.md,
+"Scans on disk" and "The task")."""
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -66,6 +69,27 @@ def group_matrix() -> np.ndarray:
     return m
 
 
+def target_rows(present_names: Iterable[str], in_view: np.ndarray) -> np.ndarray:
+    """The class rows (instance id - 1) a task in a scan may target, sorted.
+
+    Parameters
+    ----------
+    present_names
+        The instances the scan holds (its ``present_instance_names.txt``).
+    in_view
+        Bool [N, 33]: image i holds a ground-truth box of a member of class j's look-alike group.
+
+    Returns
+    -------
+    numpy.ndarray
+        Int64 rows of the present instances in view somewhere in the scan. A look-alike standing in the
+        scan does not make an absent instance a target: the group only decides what a declaration finds.
+    """
+    present = np.zeros(NUM_INSTANCES, bool)
+    present[[INSTANCE_IDS[name] - 1 for name in present_names]] = True
+    return np.flatnonzero(present & np.asarray(in_view).any(axis=0))
+
+
 TEST_OBJECTS: tuple[str, ...] = (
     "aunt_jemima_original_syrup",
     "mahatma_rice",
@@ -84,7 +108,7 @@ TRAINING_OBJECTS: tuple[str, ...] = tuple(
     n for n in INSTANCE_NAMES if n != "paper_plate" and n not in UNFAMILIAR_OBJECTS
 )
 
-# The paper's split of real AVD (SPEC §1), with each test scan's difficulty.
+# The paper's split of real AVD (docs/task.md, "Scans on disk"), with each test scan's difficulty.
 PAPER_SPLITS: dict[str, dict[str, str]] = {
     "train": {
         s: ""

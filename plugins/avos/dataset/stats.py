@@ -1,4 +1,5 @@
-"""World statistics: sizes, box counts and the calibration figures of SPEC §6, from random starts."""
+"""World statistics: sizes, box counts, depth coverage and the calibration figures (docs/task.md, "The
+synthetic world"), from random starts."""
 
 from __future__ import annotations
 
@@ -40,8 +41,13 @@ def random_walk_finds(scan: Scan, start: int, visible: np.ndarray, rng: np.rando
     return bool(visible[i])
 
 
+def share_without_depth(scan: Scan) -> float:
+    """The share of the scan's images whose depth map has no reading at all (every pixel 0)."""
+    return float(np.mean([not scan.depth(i).any() for i in range(len(scan))]))
+
+
 def scan_stats(scan: Scan, tasks: int = 200, seed: int = 0) -> dict:
-    """Sizes, boxes and calibration figures of one scan.
+    """Sizes, boxes, depth coverage and calibration figures of one scan.
 
     Parameters
     ----------
@@ -72,6 +78,7 @@ def scan_stats(scan: Scan, tasks: int = 200, seed: int = 0) -> dict:
         "instances": len(targets),
         "boxes_per_image": float(counts.mean()),
         "share_without_box": float((counts == 0).mean()),
+        "share_without_depth": share_without_depth(scan),
         "turn_360": turn / tasks,
         "random_walk_125": walk / tasks,
     }

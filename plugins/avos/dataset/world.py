@@ -43,6 +43,12 @@ class World:
     products: dict[str, list[Path]]
     _scans: dict[str, Scan] = field(default_factory=dict, repr=False)
 
+    def require_scans(self) -> tuple[str, ...]:
+        """The scan names; an :class:`AvosError` when the world holds no complete scan folder."""
+        if not self.scan_names:
+            raise AvosError(f"{self.root}: no scan folders (Home_001_1/annotations.json, ...); check the path.")
+        return self.scan_names
+
     def scan(self, name: str) -> Scan:
         """The scan ``name`` (loaded and validated on first use, then kept)."""
         if name not in self.scan_names:

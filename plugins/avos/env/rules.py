@@ -1,4 +1,5 @@
-"""The search task's actions, constants and reward rules (SPEC §3), shared by both environments.
+"""The search task's actions, constants and reward rules (docs/task.md, "The task" and "Rewards"), shared by both
+environments.
 
 The reward of a step depends only on four booleans: is the action ``declare``, does the move exist, was
 the pose before the step declarable, is the pose after it declarable. :func:`reward_table` evaluates the
@@ -28,7 +29,7 @@ DECLARE = 0
 
 
 class Rewards(Strict):
-    """The reward constants of SPEC §3, in the order the rules apply (each later rule overrides)."""
+    """The reward constants of docs/task.md ("Rewards"), in the order the rules apply (each later rule overrides)."""
 
     step: float = -2.0  # 1. every action
     enter: float = 10.0  # 2. a move from a non-declarable into a declarable pose
@@ -55,7 +56,7 @@ class EnvConfig(Strict):
 
 
 def reward_for(declare: bool, legal: bool, was_declarable: bool, is_declarable: bool, rewards: Rewards) -> float:
-    """The reward of one step by SPEC §3's rules, applied in order, each later one overriding.
+    """The reward of one step by the rules of docs/task.md ("Rewards"), applied in order, each later one overriding.
 
     Parameters
     ----------

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avos.dataset.instances import NUM_INSTANCES, image_name
+from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, image_name
 from avos.env.tables import SearchTables, tables_from_features
 from avos.store import ARRAY_DTYPES, ScanFeatures, write_scan_features, write_store_info
 
@@ -107,6 +107,7 @@ def synthetic_scan_features(
         moves=moves,
         positions=positions,
         headings=headings,
+        present_names=[INSTANCE_NAMES[row] for row in np.flatnonzero(present)],
     )
 
 
@@ -139,7 +140,7 @@ def write_synthetic_store(
     for scan in dict.fromkeys(s for scans in splits.values() for s in scans):
         f = synthetic_scan_features(scan, side, dim, rng)
         arrays = {name: getattr(f, name) for name in ARRAY_DTYPES}
-        write_scan_features(store_dir / scan, scan, f.image_names, arrays, settings)
+        write_scan_features(store_dir / scan, scan, f.image_names, arrays, settings, f.present_names)
     info = {**settings, "splits": {name: {scan: "" for scan in scans} for name, scans in splits.items()}}
     write_store_info(store_dir, info)
     return store_dir

@@ -52,6 +52,8 @@ class SearchTables:
     shortest
         Int32 [N * 33]: fewest actions from each image to a correct declaration of each class (the moves
         to the nearest declarable image + 1 for ``declare``), -1 where none is reachable (for SPL).
+    targets
+        Per scan, int64 class rows a task may target (:meth:`~avos.store.ScanFeatures.target_rows`).
     """
 
     store_path: Path
@@ -73,6 +75,7 @@ class SearchTables:
     positions: np.ndarray
     headings: np.ndarray
     shortest: np.ndarray
+    targets: list[np.ndarray]
 
     def __post_init__(self) -> None:
         self.flat_image_names = [name for names in self.image_names for name in names]  # by global index
@@ -108,9 +111,10 @@ class SearchTables:
         return self.flat_image_names[image]
 
     def present_rows(self, scan_index: int) -> np.ndarray:
-        """Class rows (instance id - 1) whose group is in view somewhere in the scan."""
-        lo, hi = self.offsets[scan_index], self.offsets[scan_index + 1]
-        return np.flatnonzero(self.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES).any(0))
+        """Class rows (instance id - 1) a task in the scan may target: instances present in it (its
+        ``present_instance_names.txt``), in view somewhere in it. A look-alike standing in for an absent
+        instance does not make it present (it only counts when declaring)."""
+        return self.targets[scan_index]
 
     def shortest_path(self, start: int, row: int) -> int:
         """Fewest actions from global image ``start`` to declaring class ``row`` correctly, -1 if none."""
@@ -266,4 +270,5 @@ def tables_from_features(features: list[ScanFeatures], store_info: dict, store_p
         positions=np.concatenate([f.positions for f in features]).astype(np.float32),
         headings=np.concatenate([f.headings for f in features]).astype(np.float32),
         shortest=np.concatenate(shortest).astype(np.int32).reshape(-1),
+        targets=[f.target_rows() for f in features],
     )

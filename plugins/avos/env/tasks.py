@@ -1,7 +1,8 @@
 """Search tasks: a (scan, target, start image) triple, drawn at random for training or read from a list.
 
-Training draws (SPEC §3): a uniformly random scan of the split, a uniformly random object of ``objects``
-present in it (its group is in view somewhere in the scan), a uniformly random start image. Each draw
+Training draws (docs/task.md, "The task"): a uniformly random scan of the split, a uniformly random object of
+``objects`` present in it (listed in the scan's present instances and in view somewhere in it: a look-alike
+standing there does not make it present), a uniformly random start image. Each draw
 consumes exactly three uniforms ``u`` of the episode's generator, mapped by ``floor(u * count)``, so that
 one environment and the batched one turn the same generator into the same tasks.
 """
@@ -39,7 +40,8 @@ def check_objects(objects: Sequence[str]) -> list[str]:
 
 @dataclass(eq=False)
 class TrainingPool:
-    """What training draws choose from: scans that hold at least one of the objects, and those objects.
+    """What training draws choose from: scans that hold at least one of the objects, and those objects
+    (:meth:`~avos.env.tables.SearchTables.present_rows`).
 
     Attributes
     ----------

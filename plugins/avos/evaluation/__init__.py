@@ -1,10 +1,11 @@
-"""Evaluation: task lists, protocol runners and metrics (SPEC §5).
+"""Evaluation: task lists, protocol runners and metrics (docs/task.md, "Baselines and evaluations").
 
 - :mod:`~avos.evaluation.tasks`: the 3-column task CSV and :func:`make_tasks`;
 - :mod:`~avos.evaluation.runner`: episodes of any method over a task list, in worker processes;
 - :mod:`~avos.evaluation.search`: the search protocol (Tables I, II), :func:`evaluate_search`;
 - :mod:`~avos.evaluation.subtasks`: exploration, approaching, termination, :func:`evaluate_subtask`;
 - :mod:`~avos.evaluation.metrics`: success rate, mean successful length, SPL, intervals;
+- :mod:`~avos.evaluation.names`: methods' display names ("Ours", "Random nav.") and the paper's row order;
 - :mod:`~avos.evaluation.agent`: the trained DRQN as method ``ours:RUN``.
 """
 

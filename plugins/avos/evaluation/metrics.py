@@ -2,7 +2,9 @@
 
 An episode is a dict with at least ``success`` (bool), ``steps`` (actions taken) and ``shortest`` (fewest
 actions to a correct declaration, -1 when none is reachable). Rates get Wilson score intervals, means
-Student-t intervals; repeats of one task (random methods) count as separate episodes.
+Student-t intervals clipped to the quantity's range (a successful episode takes at least one action, SPL lies
+in [0, 1]); fewer than two episodes get no interval. Repeats of one task (random methods) count as separate
+episodes.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import numpy as np
 from scipy import stats
 
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
+MIN_EPISODES = 2  # fewer episodes get no interval
+INTERVALS = "95%: Wilson score (success rate); Student-t clipped to the range (length >= 1, SPL in [0, 1])"
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -26,16 +30,34 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def mean_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
-    """Mean and Student-t interval of ``values``; NaN where undefined (no values, or one for the interval)."""
+def mean_interval(
+    values: Sequence[float], level: float = 0.95, bounds: tuple[float, float] = (-math.inf, math.inf)
+) -> tuple[float, float, float]:
+    """Mean of ``values`` and its Student-t interval, clipped to the quantity's range.
+
+    Parameters
+    ----------
+    values
+        The observations.
+    level
+        Coverage of the interval.
+    bounds
+        The least and greatest value the quantity can take: the interval never leaves them.
+
+    Returns
+    -------
+    tuple of float
+        Mean, lower and upper end; NaN where undefined (no values; fewer than :data:`MIN_EPISODES` for the
+        interval).
+    """
     x = np.asarray(values, dtype=float)
     if len(x) == 0:
         return math.nan, math.nan, math.nan
     mean = float(x.mean())
-    if len(x) < 2:
+    if len(x) < MIN_EPISODES:
         return mean, math.nan, math.nan
     half = float(stats.t.ppf(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return mean, mean - half, mean + half
+    return mean, max(bounds[0], mean - half), min(bounds[1], mean + half)
 
 
 def spl(success: bool, shortest: int, taken: int) -> float:
@@ -51,12 +73,14 @@ def _finite(x: float) -> float | None:
 
 
 def episode_summary(episodes: Sequence[dict]) -> dict:
-    """Success rate, mean successful length and SPL of ``episodes``, each with its 95% interval."""
+    """Success rate, mean successful length and SPL of ``episodes``, each with its 95% interval (:data:`INTERVALS`;
+    ``None`` for fewer than two episodes)."""
     n = len(episodes)
     wins = [e for e in episodes if e["success"]]
-    rate_lo, rate_hi = wilson_interval(len(wins), n)
-    length, length_lo, length_hi = mean_interval([e["steps"] for e in wins])
-    spl_mean, spl_lo, spl_hi = mean_interval([spl(e["success"], e["shortest"], e["steps"]) for e in episodes])
+    rate_lo, rate_hi = wilson_interval(len(wins), n) if n >= MIN_EPISODES else (math.nan, math.nan)
+    length, length_lo, length_hi = mean_interval([e["steps"] for e in wins], bounds=(1.0, math.inf))
+    spls = [spl(e["success"], e["shortest"], e["steps"]) for e in episodes]
+    spl_mean, spl_lo, spl_hi = mean_interval(spls, bounds=(0.0, 1.0))
     return {
         "episodes": n,
         "successes": len(wins),

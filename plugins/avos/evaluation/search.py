@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from avos.env import Task
-from avos.evaluation.metrics import grouped
+from avos.evaluation.metrics import INTERVALS, grouped
 from avos.evaluation.runner import (
     EpisodeRun,
     check_tasks,
@@ -75,6 +75,7 @@ def evaluate_search(
         "repeats_random": repeats_random,
         "tasks": len(tasks),
         "baselines_config": factory_settings(factory),
+        "intervals": INTERVALS,
         "methods": summarize_search(rows, methods),
     }
     write_json_atomic(out / "summary.json", summary)

@@ -1,5 +1,6 @@
-"""The subtask protocols of SPEC §5: exploration (Fig. 4, Table III), approaching (Fig. 5) and active
-termination (Table IV). Each writes ``episodes.csv``, ``summary.json`` and, where the paper has a figure, a PNG.
+"""The subtask protocols of docs/task.md ("Baselines and evaluations"): exploration (Fig. 4, Table III),
+approaching (Fig. 5) and active termination (Table IV). Each writes ``episodes.csv``, ``summary.json`` and,
+where the paper has a figure, a PNG.
 
 - Exploration runs the search episodes; success within k = the target's group came into view within k
   actions (the start counts as in view after any k).
@@ -23,6 +24,7 @@ from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
 from avos.evaluation.metrics import wilson_interval
+from avos.evaluation.names import is_agent, method_label
 from avos.evaluation.runner import (
     CONFIDENCE_COLUMNS,
     CONFIDENCE_STEPS,
@@ -256,20 +258,29 @@ def _difficulties(rows: Sequence[dict]) -> list[str]:
     return sorted({r["difficulty"] for r in rows if r["difficulty"]}, key=lambda d: (order.get(d, 3), d))
 
 
-def plot_exploration(results: dict, path: Path) -> None:
-    """Fig. 4: exploration success against the number of actions, one panel per difficulty."""
+def legend_labels(results: dict, labels: dict[str, str] | None = None) -> dict[str, str]:
+    """The legend text of each key of ``results``: ``labels``' where given, else its display name
+    (:func:`avos.evaluation.names.method_label`)."""
+    given = labels or {}
+    return {m: given.get(m) or method_label(m, list(results)) for m in results}
+
+
+def plot_exploration(results: dict, path: Path, labels: dict[str, str] | None = None) -> None:
+    """Fig. 4: exploration success against the number of actions, one panel per difficulty; the legend shows
+    :func:`legend_labels`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    names = legend_labels(results, labels)
     panels = list(dict.fromkeys(g for groups in results.values() for g in groups if g != "all")) or ["all"]
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), sharey=True, squeeze=False)
     for ax, panel in zip(axes[0], panels, strict=True):
         for method, groups in results.items():
             if panel in groups:
                 curve = groups[panel]["curve"]
-                ax.plot(np.arange(1, len(curve) + 1), curve, label=method)
+                ax.plot(np.arange(1, len(curve) + 1), curve, label=names[method])
         ax.set(title=panel, xlabel="actions", ylim=(0, 1.02))
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success (target in view)")
@@ -278,22 +289,22 @@ def plot_exploration(results: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def plot_approaching(results: dict, path: Path) -> None:
+def plot_approaching(results: dict, path: Path, labels: dict[str, str] | None = None) -> None:
     """Fig. 5: mean target confidence over 10 actions (initial confidence below 0.5); the agent's
-    successful and unsuccessful cases apart."""
+    successful and unsuccessful cases apart; the legend shows :func:`legend_labels`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    names = legend_labels(results, labels)
     fig, ax = plt.subplots(figsize=(5, 3.5))
     steps = np.arange(CONFIDENCE_STEPS + 1)
     for method, parts in results.items():
-        names = ("successful", "unsuccessful") if method.startswith("ours") else ("all",)
-        for part in names:
+        for part in ("successful", "unsuccessful") if is_agent(method) else ("all",):
             curve = parts[part]["mean_confidence"]
             if curve is not None:
-                label = method if part == "all" else f"{part} {method}"
+                label = names[method] if part == "all" else f"{names[method]} ({part})"
                 ax.plot(steps, curve, marker="o", markersize=3, label=label)
     ax.set(xlabel="actions", ylabel="target confidence", ylim=(0, 1))
     ax.grid(alpha=0.3)

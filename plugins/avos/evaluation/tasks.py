@@ -1,6 +1,6 @@
 """Task lists: the reference code's 3-column CSV ``scene,object,start_image``, no header, one task a row.
 
-:func:`make_tasks` draws the fixed lists of the evaluation protocols (SPEC §5).
+:func:`make_tasks` draws the fixed lists of the evaluation protocols (docs/task.md, "Baselines and evaluations").
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, group_matrix
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, group_matrix, target_rows
 from avos.dataset.world import World
 from avos.env.tables import SearchTables
 from avos.env.tasks import Task, check_objects
@@ -72,13 +72,14 @@ def make_tasks(
     Parameters
     ----------
     tables
-        The loaded store or an AVD world (its ``in_view``, or the world's ground-truth boxes, decides which
-        objects a scan holds and which images show them; both give the same list).
+        The loaded store or an AVD world: both give the same list. A scan's targets are its present
+        instances (``present_instance_names.txt``) in view somewhere in it; its ``in_view`` (or the world's
+        ground-truth boxes) decides which images show them.
     scans, objects
         Scan names (loaded in ``tables``) and instance names, in the order the tasks are listed.
     starts_per_pair
-        Start images per pair: 100 for the search protocol, 50 for approaching (SPEC §5); drawn without
-        replacement while the scan has enough candidate images.
+        Start images per pair: 100 for the search protocol, 50 for approaching (docs/task.md, "Baselines and
+        evaluations"); drawn without replacement while the scan has enough candidate images.
     seed
         Fixes the draw.
     target_in_view
@@ -89,8 +90,9 @@ def make_tasks(
     tasks = []
     for scan in scans:
         names, in_view = scan_in_view(tables, scan)
+        targets = scan_targets(tables, scan, in_view)
         for name, row in zip(objects, rows, strict=True):
-            if not in_view[:, row].any():
+            if row not in targets:
                 continue
             candidates = np.flatnonzero(in_view[:, row]) if target_in_view else np.arange(len(names))
             replace = len(candidates) < starts_per_pair
@@ -99,9 +101,17 @@ def make_tasks(
     return tasks
 
 
+def scan_targets(source: SearchTables | World, scan: str, in_view: np.ndarray) -> np.ndarray:
+    """The class rows a task in ``scan`` may target (its present instances in view somewhere), from a loaded
+    store or from an AVD world's present-instance list and ``in_view`` (:func:`scan_in_view`)."""
+    if isinstance(source, SearchTables):
+        return source.present_rows(source.scan_index(scan))
+    return target_rows(source.scan(scan).present_names, in_view)
+
+
 def scan_in_view(source: SearchTables | World, scan: str) -> tuple[list[str], np.ndarray]:
-    """A scan's image names and bool [n, 33] "a ground-truth box of the class's group is in view" (SPEC §3),
-    from a loaded store or from an AVD world's boxes."""
+    """A scan's image names and bool [n, 33] "a ground-truth box of the class's group is in view" (docs/task.md,
+    "The task"), from a loaded store or from an AVD world's boxes."""
     if isinstance(source, World):
         s = source.scan(scan)
         members = group_matrix()[1:, :]  # [33, 34]: class row -> the ids that count as it

@@ -1,1 +1,2 @@
-"""Perception y = g(x, o) (SPEC §2): proposals, instance classifier, CNN embeddings, feature store."""
+"""Perception y = g(x, o) (docs/task.md, "What the agent observes"): proposals, instance classifier, CNN
+embeddings, feature store."""

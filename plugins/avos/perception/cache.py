@@ -2,17 +2,16 @@
 
 Each scan is one work unit (:func:`avos.parallel.run_units`) written atomically by
 :func:`avos.store.write_scan_features`. A scan whose folder is complete, checksum-verified and built with the
-same settings is skipped; anything else (missing, partial, corrupted, other settings) is redone.
-``store.json`` is written last, so a store that opens is a complete one. Every step is deterministic
-(fixed proposal order, one thread per worker), so a run killed midway and restarted gives the same bytes
-as an uninterrupted one.
+same settings is skipped (a schema-1 one gets its present instances added to its manifest); anything else
+(missing, partial, corrupted, other settings) is redone. ``store.json`` is written last, so a store that opens
+is a complete one. Every step is deterministic (fixed proposal order, one thread per worker), so a run killed
+midway and restarted gives the same bytes as an uninterrupted one.
 """
 
 from __future__ import annotations
 
 import functools
 import os
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ import torch
 
 from avos import AvosError
 from avos.dataset.world import World, open_world
+from avos.fileio import remove_leftovers
 from avos.parallel import run_units
 from avos.perception.classifier import InstanceClassifier, load_classifier
 from avos.perception.embedding import EmbeddingModel, load_embedding_model
@@ -32,6 +32,7 @@ from avos.store import (
     check_settings,
     file_sha256,
     read_manifest,
+    upgrade_scan_features,
     verify_scan_features,
     write_scan_features,
     write_store_info,
@@ -98,7 +99,7 @@ def cache_scan(job: CacheJob, scan_name: str, settings: dict) -> tuple[str, int,
     propose = _proposer(job.proposals, job.proposals_file)
     arrays, size = scan_features(scan, propose, classifier, embedder)
     full = settings | {"source_sha256": scan_checksum(scan), "image_size": list(size)}
-    write_scan_features(Path(job.out) / scan_name, scan_name, scan.image_names, arrays, full)
+    write_scan_features(Path(job.out) / scan_name, scan_name, scan.image_names, arrays, full, scan.present_names)
     return scan_name, len(scan), time.perf_counter() - start
 
 
@@ -147,11 +148,13 @@ def cache_features(
     settings = job_settings(job, classifier.sha256, embedder)
     names = _scans_to_build(world, scans)
     out = Path(job.out)
-    _remove_leftovers(out)
+    remove_leftovers(out)
     todo, skipped = [], []
     for name in names:
-        expected = settings | {"source_sha256": scan_checksum(world.scan(name))}
-        (skipped if is_done(out / name, expected) else todo).append(name)
+        scan = world.scan(name)
+        expected = settings | {"source_sha256": scan_checksum(scan)}
+        done = is_done(out / name, expected) or upgrade_scan_features(out / name, expected, scan.present_names)
+        (skipped if done else todo).append(name)
     todo.sort(key=lambda s: -len(world.scan(s)))  # largest first: the workers finish closer together
     if on_start:
         on_start(sum(len(world.scan(s)) for s in todo), sum(len(world.scan(s)) for s in skipped))
@@ -171,17 +174,10 @@ def cache_features(
     return {"computed": todo, "skipped": skipped, "store": str(out)}
 
 
-def _remove_leftovers(out: Path) -> None:
-    """Delete the temporary folders a killed run leaves behind (``.<name>.<random>.tmp``, see ``atomic_path``)."""
-    for leftover in out.glob(".*.tmp") if out.is_dir() else ():
-        shutil.rmtree(leftover, ignore_errors=True)
-
-
 def _scans_to_build(world: World, scans: list[str] | None) -> list[str]:
-    if not world.scan_names:
-        raise AvosError(f"{world.root}: no scan folders (Home_001_1/annotations.json, ...); check the path.")
     if scans is None:
-        return list(world.scan_names)
+        return list(world.require_scans())
+    world.require_scans()
     unknown = [s for s in scans if s not in world.scan_names]
     if unknown:
         raise AvosError(f"{world.root}: no scans {unknown}; it holds {', '.join(world.scan_names)}.")

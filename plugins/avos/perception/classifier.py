@@ -1,4 +1,5 @@
-"""The instance classifier: a small CNN scoring every proposal with 33 confidences (SPEC §2).
+"""The instance classifier: a small CNN scoring every proposal with 33 confidences (docs/task.md, "What the agent
+observes").
 
 It sees each proposal as a 32×32 crop, normalised by the crop's own mean and spread (so lighting changes
 matter less), and outputs 34 logits: background (index 0) and the 33 instances. Confidences are the

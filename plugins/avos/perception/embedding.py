@@ -1,4 +1,5 @@
-"""ImageNet-pretrained CNN embeddings for y² (top-box crop) and y³ (whole image), SPEC §2.
+"""ImageNet-pretrained CNN embeddings for y² (top-box crop) and y³ (whole image) (docs/task.md, "What the agent
+observes").
 
 Models, by name:
 

@@ -3,8 +3,9 @@
 Per image: the proposals are scored with 33 confidences; each class keeps its highest-confidence proposal
 (one proposal may be the top box of several classes); the 33×4 table (centre x / W, centre y / H,
 w·h / (W·H), confidence) and the top boxes are stored, with the embedding of the whole image and one crop
-embedding per distinct top box. ``declarable`` (SPEC §3) asks whether the class's top box has IoU > 0.3 with a
-ground-truth box of the class's look-alike group; ``in_view`` whether the image holds such a box at all.
+embedding per distinct top box. ``declarable`` (docs/task.md, "The task") asks whether the class's top box has
+IoU > 0.3 with a ground-truth box of the class's look-alike group; ``in_view`` whether the image holds such a box
+at all.
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def top_boxes_per_class(boxes: np.ndarray, confidences: np.ndarray) -> tuple[np.
 
 
 def object_table(top_boxes: np.ndarray, top_conf: np.ndarray, width: int, height: int) -> np.ndarray:
-    """The [33, 4] table of SPEC §2: cx / W, cy / H, w·h / (W·H), confidence; -1, -1, -1, 0 if absent."""
+    """The [33, 4] table of docs/task.md ("What the agent observes"): cx / W, cy / H, w·h / (W·H), confidence;
+    -1, -1, -1, 0 if absent."""
     x0, y0, x1, y1 = top_boxes.T
     table = np.stack(
         [(x0 + x1) / 2 / width, (y0 + y1) / 2 / height, (x1 - x0) * (y1 - y0) / (width * height), top_conf],
@@ -56,7 +58,7 @@ def object_table(top_boxes: np.ndarray, top_conf: np.ndarray, width: int, height
 
 
 def declarable_mask(top_boxes: np.ndarray, gt_boxes: np.ndarray, groups: np.ndarray) -> np.ndarray:
-    """Bool [33]: class c's top box has IoU > 0.3 with a GT box of a member of c's group (SPEC §3)."""
+    """Bool [33]: class c's top box has IoU > 0.3 with a GT box of a member of c's group (docs/task.md, "The task")."""
     if len(gt_boxes) == 0:
         return np.zeros(NUM_INSTANCES, bool)
     iou = box_iou(top_boxes, gt_boxes[:, :4])  # [33, k]; an absent class's -1 box has IoU 0

@@ -3,8 +3,11 @@
 - :mod:`~avos.report.build`: :func:`~avos.report.build.build_report`, the Markdown and HTML report;
 - :mod:`~avos.report.inputs`: the evaluation output folders it reads (found by their summary.json);
 - :mod:`~avos.report.tables`: Tables I–IV (and the numbers of Fig. 5);
-- :mod:`~avos.report.episodes`: the Fig. 3 snapshot and one animated episode per method;
-- :mod:`~avos.report.topdown`, :mod:`~avos.report.sheets`: top-down maps and contact sheets of a world.
+- :mod:`~avos.report.verdict`: the opening verdict, the agent against the best baseline in each table cell;
+- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF;
+- :mod:`~avos.report.topdown`, :mod:`~avos.report.sheets`: top-down maps (with a legend) and contact sheets.
+
+Methods are shown by their display names (:mod:`avos.evaluation.names`) everywhere.
 
 Figs. 4 and 5 are drawn by the evaluation's own plot functions (:mod:`avos.evaluation.subtasks`).
 """

@@ -1,4 +1,5 @@
-"""One search episode per method, replayed and drawn: a Fig. 3-style snapshot and an animated GIF.
+"""One search episode per method, replayed and drawn: a poster (its last frame: the declaration, when it
+declared; a Fig. 3-style snapshot) and an animated GIF from its start.
 
 An episode is replayed exactly as ``avos eval`` ran it (the same store, task, budget, baselines settings and
 random generator ``default_rng([seed, task index, 0])``), so its frames show the CSV's first repeat of that
@@ -19,11 +20,12 @@ from PIL import Image
 
 from avos import AvosError
 from avos.env import EnvConfig, SearchEnv, Task
+from avos.evaluation.names import is_agent, method_order
 from avos.evaluation.runner import check_tasks, make_method
 from avos.fileio import write_bytes_atomic
-from avos.report.inputs import EvalOutput, method_order
+from avos.report.inputs import EvalOutput
 
-GIF_WIDTH = 400  # frames are shrunk (from 960 px wide) and thinned to keep the inlined page small
+GIF_WIDTH = 800  # frames are shrunk (from 960 px wide, text still readable) and thinned: the page inlines them
 GIF_FRAMES = 40  # at most; a longer episode shows evenly spaced poses, its start and end included
 FRAME_MS, LAST_FRAME_MS = 300, 2000
 
@@ -47,7 +49,8 @@ class EpisodeChoice:
 
 @dataclass
 class Episode:
-    """A replayed episode: its frames at GIF size and its last frame at full size (RGB uint8), its outcome."""
+    """A replayed episode: its GIF's frames (at GIF size, at most ``GIF_FRAMES``: :func:`thin`), its last
+    frame at full size (the poster; RGB uint8) and its outcome."""
 
     method: str
     frames: list[np.ndarray]
@@ -85,14 +88,14 @@ def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
     search = [o for o in outputs if o.protocol == "search"]
     if not search:
         raise AvosError("none of the inputs is an `avos eval` (search) output")
-    lead = next((o for o in search if any(m.startswith("ours:") for m in o.methods)), search[0])
+    lead = next((o for o in search if any(is_agent(m) for m in o.methods)), search[0])
     store = Path(lead.summary.get("store") or "(none)")
     if not (store / "store.json").is_file():
         raise AvosError(f"{lead.folder / 'summary.json'}: its store {store} is not on disk")
     rows = _first_repeats(lead)
     if not rows:
         raise AvosError(f"{lead.csv}: no episodes; rerun `avos eval`.")
-    first = next((m for m in lead.methods if m.startswith("ours:")), next(iter(lead.methods)))
+    first = next((m for m in lead.methods if is_agent(m)), next(iter(lead.methods)))
 
     def success(r: dict) -> bool:
         return r["success"] == "True"
@@ -170,14 +173,15 @@ def replay(
         obs, info = env.reset(options={"task": choice.task})
         policy.reset(info, np.random.default_rng([choice.seed, choice.index, 0]))
         frame = env.render()
-        frames = [shrink(frame)]  # small at once: 125 full frames of several methods would take ~1 GB
+        frames = [shrink(frame)]  # small at once, and thinned after each episode: full frames take ~1 GB
         while True:
             obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
             frame = env.render()
             frames.append(shrink(frame))
             if terminated or truncated:
                 break
-        episodes.append(Episode(method, frames, frame, info["step"], bool(terminated), bool(info["is_success"])))
+        outcome = (info["step"], bool(terminated), bool(info["is_success"]))
+        episodes.append(Episode(method, thin(frames), frame, *outcome))
         if on_progress is not None:
             on_progress(k + 1, len(choice.methods))
     return episodes, notes
@@ -196,11 +200,19 @@ def shrink(frame: np.ndarray, width: int = GIF_WIDTH) -> np.ndarray:
     return cv2.resize(frame, (width, round(h * width / w)), interpolation=cv2.INTER_AREA)
 
 
-def gif_bytes(frames: Sequence[np.ndarray], most: int = GIF_FRAMES) -> bytes:
-    """The frames as a looping GIF of at most ``most`` frames, the last held longer."""
-    if len(frames) > most:
-        frames = [frames[i] for i in np.linspace(0, len(frames) - 1, most).round().astype(int)]
-    images = [Image.fromarray(f) for f in frames]
+def thin(frames: Sequence[np.ndarray], most: int = GIF_FRAMES) -> list[np.ndarray]:
+    """At most ``most`` of ``frames``, evenly spaced, the first and the last included."""
+    if len(frames) <= most:
+        return list(frames)
+    return [frames[i] for i in np.linspace(0, len(frames) - 1, most).round().astype(int)]
+
+
+def gif_bytes(frames: Sequence[np.ndarray]) -> bytes:
+    """The frames as a looping GIF, the last held longer; one palette for all frames (drawn from a few of them,
+    without dithering) keeps the file about a third smaller than a palette per frame."""
+    sample = np.vstack([frames[i] for i in np.linspace(0, len(frames) - 1, min(len(frames), 4)).astype(int)])
+    palette = Image.fromarray(sample).quantize(256, dither=Image.Dither.NONE)
+    images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     buffer = io.BytesIO()
     durations = [FRAME_MS] * (len(images) - 1) + [LAST_FRAME_MS]
     images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0,
@@ -208,15 +220,19 @@ def gif_bytes(frames: Sequence[np.ndarray], most: int = GIF_FRAMES) -> bytes:
     return buffer.getvalue()
 
 
-def write_episode_files(episodes: Sequence[Episode], out: Path) -> tuple[Path, list[Path]]:
-    """Write the snapshot (``fig3_snapshot.png``: the last frame of the first method's episode) and one GIF per
-    method (``episodes/<k>_<method>.gif``) under ``out``; returns their paths."""
-    snapshot = out / "fig3_snapshot.png"
-    write_bytes_atomic(snapshot, png_bytes(episodes[0].last))
-    gifs = []
+def write_episode_files(episodes: Sequence[Episode], out: Path) -> list[tuple[Path, Path]]:
+    """Write each episode's poster (its last frame at full size) and GIF under ``out``.
+
+    Returns
+    -------
+    list of (Path, Path)
+        Per episode, ``episodes/<k>_<method>.png`` and ``episodes/<k>_<method>.gif``.
+    """
+    files = []
     for k, e in enumerate(episodes):
         safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in e.method)
-        path = out / "episodes" / f"{k}_{safe}.gif"
-        write_bytes_atomic(path, gif_bytes(e.frames))
-        gifs.append(path)
-    return snapshot, gifs
+        poster, gif = out / "episodes" / f"{k}_{safe}.png", out / "episodes" / f"{k}_{safe}.gif"
+        write_bytes_atomic(poster, png_bytes(e.last))
+        write_bytes_atomic(gif, gif_bytes(e.frames))
+        files.append((poster, gif))
+    return files

@@ -20,17 +20,6 @@ PROTOCOLS = ("search", "exploration", "approaching", "termination")
 PROPOSAL_LABELS = {"selective-search": "RPN (selective search)", "file": "Proposals file", "gt": "Ground truth"}
 SCENARIO_LABELS = {"test_arrangement": "New object arrangement", "test_apartment": "New apartment"}
 DIFFICULTY_ORDER = ("simple", "medium", "hard")
-# one order serves every table of the paper: Ours, Bayesian, (certainty threshold,) random, ...
-METHOD_LABELS = {
-    "bayesian": "Bayesian",
-    "certainty-threshold": "Certainty threshold",
-    "random": "Random",
-    "random-threshold": "Random + threshold",
-    "random-unvisited": "Random nav.",
-    "rotating": "Rotating",
-    "forward": "Forward",
-    "aic": "AIC",
-}
 
 
 @dataclass(frozen=True)
@@ -154,26 +143,6 @@ def results_of(outputs: Sequence[EvalOutput], protocol: str) -> list[Results]:
 
 def proposal_label(proposals: str) -> str:
     return PROPOSAL_LABELS.get(proposals, proposals)
-
-
-def method_order(methods: Sequence[str]) -> list[str]:
-    """``methods`` in the paper's row order: ours first, then the baselines as in Tables I–IV."""
-    known = list(METHOD_LABELS)
-
-    def rank(name: str) -> tuple[int, int]:
-        if name.startswith("ours:"):
-            return 0, 0
-        return (1, known.index(name)) if name in known else (2, 0)
-
-    return sorted(dict.fromkeys(methods), key=rank)
-
-
-def method_label(name: str, names: Sequence[str]) -> str:
-    """The row name of method ``name``: "Ours" (with the run's folder when ``names`` hold several runs)."""
-    if name.startswith("ours:"):
-        runs = {n for n in names if n.startswith("ours:")}
-        return "Ours" if len(runs) <= 1 else f"Ours ({Path(name.removeprefix('ours:')).name})"
-    return METHOD_LABELS.get(name, name)
 
 
 def difficulty_order(values) -> list[str]:

@@ -3,7 +3,8 @@
 Rates are printed as in the paper (``.609``), lengths with one decimal; ``± h`` is half the width of the 95%
 interval the evaluation wrote (Wilson for rates, Student-t for lengths). The best success rate of each column
 (of each scenario block in Table I; of each row in Table IV, whose columns are the methods) is bold, ties
-included.
+included. Each such group of rates is also kept as a :class:`Contest`, from which :mod:`avos.report.verdict`
+writes the report's opening lines.
 """
 
 from __future__ import annotations
@@ -12,13 +13,12 @@ import html
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from avos.evaluation.names import is_agent, method_label, method_order
 from avos.report.inputs import (
     EvalOutput,
     Results,
     difficulty_label,
     difficulty_order,
-    method_label,
-    method_order,
     proposal_label,
     results_of,
     scenario_label,
@@ -35,12 +35,28 @@ class Cell:
     bold: bool = False
 
 
+@dataclass(frozen=True)
+class Contest:
+    """The success rates a table compares in one cell group (those of which the best is bold), for the verdict.
+
+    ``label`` names the group as the table does; ``where`` selects its episodes in the CSVs (column → value,
+    e.g. ``{"scenario": "test_arrangement"}``); ``rates`` maps each method id to its (rate, interval), in the
+    table's row order.
+    """
+
+    label: str
+    results: Results
+    where: dict[str, str]
+    rates: dict[str, tuple[float, list]]
+
+
 @dataclass
 class Table:
     """A table with an optional top header row of groups spanning the data columns.
 
     ``lead`` label columns come first; ``groups`` are (label, span) over the remaining columns; ``sources`` are
-    the evaluations whose CSVs hold the numbers.
+    the evaluations whose CSVs hold the numbers; ``contests`` the success rates it compares (for the verdict);
+    ``name`` its short name ("Table I").
     """
 
     key: str
@@ -50,6 +66,8 @@ class Table:
     lead: int = 1
     groups: list[tuple[str, int]] = field(default_factory=list)
     sources: list[EvalOutput] = field(default_factory=list)
+    contests: list[Contest] = field(default_factory=list)
+    name: str = ""
 
 
 # -- numbers -------------------------------------------------------------------------------------------
@@ -109,15 +127,15 @@ def _rows(results: Sequence[Results]) -> list[tuple[str, dict[str, str]]]:
     type), else one row per run.
     """
     names = _methods(results)
-    ours = [m for m in names if m.startswith("ours:")]
+    ours = [m for m in names if is_agent(m)]
     rows = []
-    if all(sum(m.startswith("ours:") for m in r.methods) <= 1 for r in results):
-        picks = {r.proposals: m for r in results for m in r.methods if m.startswith("ours:")}
+    if all(sum(is_agent(m) for m in r.methods) <= 1 for r in results):
+        picks = {r.proposals: m for r in results for m in r.methods if is_agent(m)}
         rows += [("Ours", picks)] if picks else []
     else:
         rows += [(method_label(m, ours), {r.proposals: m for r in results if m in r.methods}) for m in ours]
     for m in names:
-        if not m.startswith("ours:"):
+        if not is_agent(m):
             rows.append((method_label(m, names), {r.proposals: m for r in results if m in r.methods}))
     return rows
 
@@ -125,6 +143,18 @@ def _rows(results: Sequence[Results]) -> list[tuple[str, dict[str, str]]]:
 def _result(r: Results, picks: dict[str, str]) -> dict | None:
     """The result of a row's method in ``r`` (None when the method did not run there)."""
     return r.methods.get(picks.get(r.proposals, ""))
+
+
+def contest(label: str, r: Results, rows, where: dict[str, str], rate_of) -> Contest:
+    """The contest of ``r`` among the table's ``rows`` (:func:`_rows`) in one cell group; ``rate_of`` takes a
+    method's result to its ``{"success_rate", ...}`` group, or None."""
+    rates = {}
+    for _, picks in rows:
+        group = rate_of(_result(r, picks))
+        if group is not None and group.get("success_rate") is not None:
+            ci = group.get("success_rate_ci", group.get("ci"))
+            rates[picks[r.proposals]] = (group["success_rate"], ci)
+    return Contest(label, r, where, rates)
 
 
 def _sources(results: Sequence[Results]) -> list[EvalOutput]:
@@ -160,9 +190,13 @@ def table_one(outputs: Sequence[EvalOutput]) -> Table | None:
     search = results_of(outputs, "search")
     if not search:
         return None
-    rows = []
+    rows, contests = [], []
     for scenario in _scenarios(search):
         block = []
+        for r in search:
+            label = f"{scenario_label(scenario)} · {proposal_label(r.proposals)}"
+            where = {"scenario": scenario}
+            contests.append(contest(label, r, _rows(search), where, lambda m, s=scenario: _dig(m, s, "all")))
         for label, picks in _rows(search):
             cells = [Cell(scenario_label(scenario) if not block else ""), Cell(label)]
             for r in search:
@@ -177,6 +211,8 @@ def table_one(outputs: Sequence[EvalOutput]) -> Table | None:
         lead=2,
         groups=[(proposal_label(r.proposals), 2) for r in search],
         sources=_sources(search),
+        contests=contests,
+        name="Table I",
     )
 
 
@@ -195,6 +231,11 @@ def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
         if not columns or (scenario != "test_arrangement" and len({d for _, d in columns}) < 2):
             continue
         rows = []
+        contests = [
+            contest(f"{proposal_label(r.proposals)} · {difficulty_label(d)}", r, _rows(search),
+                    {"scenario": scenario, "difficulty": d}, lambda m, d=d, s=scenario: _dig(m, s, d, "all"))
+            for r, d in columns
+        ]  # fmt: skip
         for label, picks in _rows(search):
             cells = [Cell(label)]
             for r, d in columns:
@@ -209,6 +250,8 @@ def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
                 rows=bold_columns(rows, start=1),
                 groups=[(f"{proposal_label(r.proposals)} · {difficulty_label(d)}", 2) for r, d in columns],
                 sources=_sources(search),
+                contests=contests,
+                name=f"Table II ({scenario_label(scenario).lower()})",
             )
         )
     return tables
@@ -227,6 +270,11 @@ def table_three(outputs: Sequence[EvalOutput]) -> Table | None:
         columns += [(r, d) for d in found]
         groups.append((proposal_label(r.proposals), len(found)))
     rows = []
+    contests = [
+        contest(f"{proposal_label(r.proposals)} · {'All' if g == 'all' else difficulty_label(g)}", r, _rows(explore),
+                {} if g == "all" else {"difficulty": g}, lambda m, g=g: (m or {}).get(g))
+        for r, g in columns
+    ]  # fmt: skip
     for label, picks in _rows(explore):
         cells = [Cell(label)]
         for r, group in columns:
@@ -241,6 +289,8 @@ def table_three(outputs: Sequence[EvalOutput]) -> Table | None:
         rows=bold_columns(rows, start=1),
         groups=groups,
         sources=_sources(explore),
+        contests=contests,
+        name="Table III",
     )
 
 
@@ -265,6 +315,8 @@ def table_four(outputs: Sequence[EvalOutput]) -> Table | None:
         columns=["Object proposals"] + [label for label, _ in methods],
         rows=rows,
         sources=_sources(term),
+        contests=[contest(proposal_label(r.proposals), r, methods, {}, lambda m: (m or {}).get("all")) for r in term],
+        name="Table IV",
     )
 
 
@@ -283,7 +335,7 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
             if method is None:
                 continue
             result = r.methods[method]
-            parts = ("all", "successful", "unsuccessful") if method.startswith("ours:") else ("all",)
+            parts = ("all", "successful", "unsuccessful") if is_agent(method) else ("all",)
             for part in parts:
                 p = result[part]
                 curve = p["mean_confidence"] or [None]

@@ -19,6 +19,10 @@ from avos.synthetic.scene import build_scene, free_floor
 
 CAMERA_HEIGHT = 1.0  # metres
 HFOV = 84.0  # degrees, as AVD's Kinect
+# The depth sensor reads nothing nearer (those pixels are holes, as on a real sensor). Positions keep ROBOT_RADIUS
+# (0.2 m, on a 0.05 m grid) from walls and furniture, so every view sees something beyond 0.15 m: this limit,
+# nearer than a Kinect's (about 0.4 m), leaves no view without any depth.
+MIN_DEPTH_M = 0.1
 MAX_DEPTH_MM = 10000
 GAMMA = np.clip((np.arange(256) / 255.0) ** (1 / 1.15) * 255, 0, 255).astype(np.uint8)  # display gamma
 
@@ -93,7 +97,7 @@ def _sensor(colour: np.ndarray, depth: np.ndarray, rng: np.random.Generator) -> 
     rgb = cv2.LUT(linear, GAMMA)
     z = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
     mm = z * 1000 + rng.standard_normal(z.shape, dtype=np.float32) * np.float32(1.5) * z * z
-    mm[(z <= 0.4) | (mm > MAX_DEPTH_MM) | (rng.random(z.shape, dtype=np.float32) < 0.01)] = 0
+    mm[(z <= MIN_DEPTH_M) | (mm > MAX_DEPTH_MM) | (rng.random(z.shape, dtype=np.float32) < 0.01)] = 0
     return rgb, np.clip(mm, 0, 65535).astype(np.uint16)
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from avos import AvosError
 from avos.config import Strict
 from avos.dataset.writer import write_instance_id_map
-from avos.fileio import write_json_atomic
+from avos.fileio import remove_leftovers, write_json_atomic
 from avos.parallel import run_units
 from avos.synthetic.products import write_products
 from avos.synthetic.scan import ScanSpec, generate_scan
@@ -129,6 +129,7 @@ def make_world(
     if out.exists() and not out.is_dir():
         raise AvosError(f"{out}: exists and is not a folder; choose another --out.")
     out.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(out)  # of scans a killed run was writing
     specs = world_specs(chosen, seed)
     world_file = out / "world.json"
     description = {"generator": "avos.synthetic", "preset": preset, "seed": seed, **chosen.model_dump()}

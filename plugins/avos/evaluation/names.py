@@ -1,0 +1,59 @@
+"""How methods are shown: one display name per method id (``ours:RUN`` → "Ours", ``random-unvisited`` →
+"Random nav.") and the paper's row order. Tables, figure legends and episode captions all use these.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+# one order serves every table of the paper: Ours, Bayesian, (certainty threshold,) random, ...
+METHOD_LABELS = {
+    "bayesian": "Bayesian",
+    "certainty-threshold": "Certainty threshold",
+    "random": "Random",
+    "random-threshold": "Random + threshold",
+    "random-unvisited": "Random nav.",
+    "rotating": "Rotating",
+    "forward": "Forward",
+    "aic": "AIC",
+}
+
+
+def is_agent(name: str) -> bool:
+    """Whether method id ``name`` is the trained agent (``ours:RUN``)."""
+    return name.startswith("ours:")
+
+
+def method_order(methods: Sequence[str]) -> list[str]:
+    """``methods`` in the paper's row order: ours first, then the baselines as in Tables I–IV."""
+    known = list(METHOD_LABELS)
+
+    def rank(name: str) -> tuple[int, int]:
+        if is_agent(name):
+            return 0, 0
+        return (1, known.index(name)) if name in known else (2, 0)
+
+    return sorted(dict.fromkeys(methods), key=rank)
+
+
+def method_label(name: str, names: Sequence[str] = ()) -> str:
+    """The display name of method id ``name``.
+
+    Parameters
+    ----------
+    name
+        A method id: ``ours:RUN`` or a baseline's name.
+    names
+        All method ids shown together: when they hold several agent runs, each is "Ours (<run folder name>)";
+        otherwise the agent is "Ours".
+
+    Returns
+    -------
+    str
+        "Ours", "Ours (run)", a baseline's name as in the paper ("Random nav.") or ``name`` itself when unknown.
+    """
+    if is_agent(name):
+        runs = {n for n in names if is_agent(n)} | {name}
+        return "Ours" if len(runs) <= 1 else f"Ours ({Path(name.removeprefix('ours:')).name})"
+    return METHOD_LABELS.get(name, name)

@@ -1,0 +1,33 @@
+"""`avos demo`'s stages and its refusal of a wrong --world (the whole demo runs in test_cli_e2e.py)."""
+
+from typer.testing import CliRunner
+
+from avos_cli.demo import demo_stages
+from avos_cli.main import app
+
+
+def test_a_missing_world_is_named_and_leaves_no_folder(tmp_path):
+    out = tmp_path / "demo"
+    result = CliRunner().invoke(app, ["demo", "--fast", "--world", str(tmp_path / "nope"), "--out", str(out)])
+    assert result.exit_code == 2
+    assert f"--world {tmp_path / 'nope'}: the path does not exist" in " ".join(result.output.split())
+    assert not out.exists()
+
+
+def test_a_folder_that_is_no_world_leaves_no_folder(tmp_path):
+    (tmp_path / "empty").mkdir()
+    out = tmp_path / "demo"
+    result = CliRunner().invoke(app, ["demo", "--fast", "--world", str(tmp_path / "empty"), "--out", str(out)])
+    assert result.exit_code == 2 and "no instance_id_map.txt" in result.output
+    assert not out.exists()
+
+
+def test_world_stats_stage_feeds_the_report(tmp_path):
+    for world in (None, tmp_path / "avd"):
+        stages = {name: (args, product) for name, args, product in demo_stages(tmp_path, True, 0, 1, world)}
+        args, product = stages["world-stats"]
+        assert args[:2] == ["world-stats", str(world or tmp_path / "world")] and product == tmp_path / "world-stats"
+        report, _ = stages["report"]
+        assert report[report.index("--world-stats") + 1] == str(product)
+        names = list(stages)
+        assert names.index("world-stats") < names.index("classifier")  # early: a wrong world shows at once
