@@ -43,39 +43,54 @@ def bench_bayesian_command(
         None, help="Feature store of the world [default: a perfect-classifier GT store written to a temp folder]."
     ),
     scan: str = typer.Option(None, help="Scan to plan in [default: the world's first test-arrangement scan]."),
-    episodes: int = typer.Option(3, min=1, help="Search episodes (random start and present target)."),
+    episodes: int = typer.Option(3, min=1, help="Search episodes (random start and present target) in --scan."),
+    tasks: Path = typer.Option(None, help="Task list to plan instead of --scan's random episodes (its scans)."),
     seed: int = typer.Option(0, help="Fixes the episodes and the planner's tie breaks."),
     config: Path = typer.Option(None, help="Baselines config YAML [default: the built-in defaults]."),
     set_: list[str] = typer.Option(None, "--set", help="Config override key=value, e.g. bayesian.voxel_size=0.2."),
 ) -> None:
-    """Median time of one Bayesian planning step (integrate the view, update, ray-cast the next poses)."""
+    """Time of one Bayesian planning step (integrate the view, update, ray-cast the next poses), the planner
+    beside its former whole-grid implementation on the same steps, and how often the two act alike."""
     from avos.baselines.base import BaselinesConfig
-    from avos.baselines.bench import bench_bayesian, write_oracle_store
+    from avos.baselines.bench import compare_planners, random_tasks, write_oracle_store
     from avos.config import load_config
     from avos.dataset import open_world
     from avos.env.bench import machine
+    from avos.env.tasks import task_scans
+    from avos.evaluation import read_tasks
 
     settings = load_config(BaselinesConfig, config, set_)
     opened = open_world(world)
     scan = scan or (opened.split("test_arrangement") or list(opened.scan_names))[0]
+    task_list = read_tasks(tasks) if tasks is not None else None
+    scans = task_scans(task_list) if task_list is not None else [scan]
     console.print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory() as tmp:
         if store is None:
             with console.status("writing a perfect-classifier GT store"):
                 # the training scans too: the planner calibrates its sensor model on them
-                scans = list(dict.fromkeys([*opened.split("train"), scan]))
-                store = write_oracle_store(opened, Path(tmp) / "store", scans)
-        with console.status(f"planning {episodes} episodes in {scan}"):
-            times = bench_bayesian(opened, store, scan, episodes, seed, settings)
-    table = Table("scan", "images", "voxels", "steps", "median ms", "CPU ms", "p90 ms", title="one planning step")
-    p90 = 1000 * sorted(times.wall)[int(0.9 * (len(times.wall) - 1))]
-    table.add_row(
-        scan, str(len(opened.scan(scan))), f"{times.voxels:,}", str(len(times.wall)),
-        f"{times.median_ms:.1f}", f"{times.cpu_median_ms:.1f}", f"{p90:.1f}",
-    )  # fmt: skip
+                store = write_oracle_store(
+                    opened, Path(tmp) / "store", list(dict.fromkeys([*opened.split("train"), *scans]))
+                )
+        task_list = task_list or random_tasks(opened, store, scan, episodes, seed)
+        with console.status(f"planning {len(task_list)} episodes in {', '.join(scans)} with both planners"):
+            result = compare_planners(opened, store, task_list, settings, seed)
+    images = ", ".join(str(len(opened.scan(s))) for s in scans)
+    grid = f"{result.voxels:,} voxels of {settings.bayesian.voxel_size} m" + (" in the last" if len(scans) > 1 else "")
+    console.print(f"{', '.join(scans)}: {images} images; {grid}")
+    table = Table("planner", "steps", "median ms", "CPU ms", "p90 ms", "once s", title="one planning step")
+    for name, times in (("reference (whole grid)", result.reference), ("new (footprints)", result.new)):
+        table.add_row(name, str(len(times.wall)), f"{times.median_ms:.2f}", f"{times.cpu_median_ms:.2f}",
+                      f"{times.p90_ms:.2f}", f"{times.prepare:.1f}")  # fmt: skip
     console.print(table)
-    console.print(f"voxel size {settings.bayesian.voxel_size} m; CPU ms: the median CPU time of this process per step")
-    console.print(f"{times.declared_correctly} of {times.episodes} episodes ended in a correct declaration")
+    cpu = result.reference.cpu_median_ms / max(result.new.cpu_median_ms, 1e-9)
+    console.print(f"speed-up of the median step: {result.speedup:.1f}× wall-clock, {cpu:.1f}× CPU")
+    console.print(
+        f"same action in {result.agreeing:,} of {result.steps:,} steps ({100 * result.agreement:.2f}%); "
+        f"{result.declared_correctly} of {result.episodes} episodes ended in a correct declaration"
+    )
+    console.print("CPU ms: the median CPU time of this process per step; once s: the episode starts and the new "
+                  "planner's footprints of every pose of the scan, computed before its first step there")  # fmt: skip
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:

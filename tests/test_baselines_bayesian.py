@@ -1,5 +1,6 @@
-"""The Bayesian voxel planner: the map, the acceptance tests (target in front → declares correctly, target
-absent → never declares), determinism, and `avos bench bayesian`."""
+"""The Bayesian voxel planner: the map and its precomputed traces and footprints, the acceptance tests (target
+in front → declares correctly, target absent → never declares), determinism, agreement with the whole-grid
+reference, and `avos bench bayesian`."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ import numpy as np
 import pytest
 from avos import AvosError
 from avos.baselines import PolicyContext, make_policy
-from avos.baselines.bench import oracle_arrays, write_oracle_store
-from avos.baselines.voxels import VoxelMap
+from avos.baselines.bayesian import voxel_weights
+from avos.baselines.bench import compare_planners, oracle_arrays, random_tasks, write_oracle_store
+from avos.baselines.voxels import VoxelMap, cast_masses
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, group_of
 from avos.env import SearchEnv, Task
 from avos.store import open_store, write_scan_features
@@ -73,6 +75,40 @@ def test_the_map_frees_crossed_voxels_marks_the_end_and_casts_up_to_it():
     assert grid.occupied().sum() == 1 and grid.free().sum() == 19
 
 
+def random_rays(rng, count):
+    directions = rng.normal(size=(count, 3))
+    return directions / np.linalg.norm(directions, axis=1, keepdims=True)
+
+
+def test_a_traced_view_adds_what_integrating_it_adds():
+    rng = np.random.default_rng(1)
+    whole, traced = VoxelMap(np.zeros(3), (20, 8, 20), 0.1, 1.5), VoxelMap(np.zeros(3), (20, 8, 20), 0.1, 1.5)
+    for _ in range(5):
+        origin, directions = rng.uniform([0.5, 0.3, 0.5], [1.5, 0.5, 1.5]), random_rays(rng, 60)
+        lengths = np.where(rng.random(60) < 0.1, 0.0, rng.uniform(0.05, 2.0, 60))  # no readings, beyond range
+        ends = whole.integrate(origin, directions, lengths)
+        trace = traced.trace(origin, directions, lengths)
+        traced.add(trace)
+        assert (trace.ends == ends).all() and (trace.lengths == lengths).all()
+        assert (traced.hits == whole.hits).all() and (traced.passes == whole.passes).all()
+        alone = whole.empty()
+        alone.add(trace)
+        assert np.array_equal(trace.touched, np.flatnonzero((alone.hits > 0) | (alone.passes > 0)))
+
+
+def test_one_cast_of_all_candidates_sees_what_each_cast_sees():
+    rng = np.random.default_rng(2)
+    grid = VoxelMap(np.zeros(3), (20, 8, 20), 0.1, 1.5)
+    for _ in range(10):  # some surfaces and free space to stop and pass the casts
+        grid.integrate(rng.uniform(0.5, 1.5, 3) * [1, 0.4, 1], random_rays(rng, 80), rng.uniform(0.2, 1.2, 80))
+    occupied, weights = grid.occupied(), rng.random(grid.count)
+    candidates = [(rng.uniform([0.2, 0.3, 0.2], [1.8, 0.5, 1.8]), random_rays(rng, 30)) for _ in range(6)]
+    masses = cast_masses([grid.footprint(o, d) for o, d in candidates], occupied, weights)
+    expected = [weights[grid.cast(o, d, occupied)].sum() for o, d in candidates]
+    assert masses == pytest.approx(expected, rel=1e-12) and len(set(np.round(expected, 6))) == 6
+    assert len(cast_masses([], occupied, weights)) == 0
+
+
 def test_declares_correctly_when_the_target_stands_in_front_of_the_start(context, tiny_world):
     scan = tiny_world.scan(tiny_world.split("test_arrangement")[0])
     # the largest ground-truth box of the scan: its object fills the start view
@@ -99,6 +135,35 @@ def test_same_seed_same_actions(context, tiny_world):
     assert episode(context, task, seed=7)[0] == first
 
 
+def test_the_step_updates_keep_the_whole_grid_state(context, tiny_world):
+    """After every step the surfaces, weights and their total, kept up to date on the voxels in view only,
+    equal those recomputed over the whole grid."""
+    scan = tiny_world.scan(tiny_world.split("test_arrangement")[0])
+    task = Task(scan.name, INSTANCE_NAMES[scan.present_ids[0] - 1], scan.image_names[3])
+    env, policy = SearchEnv(context.store.path, tasks=[task]), make_policy("bayesian", context)
+    obs, info = env.reset()
+    policy.reset(info, np.random.default_rng(0))
+    for _ in range(30):
+        action = policy.act(obs, info)
+        occupied = policy.map.occupied()
+        weights = voxel_weights(policy.belief, occupied, policy.map.passes, policy.config.surface_rate)
+        assert (policy._occupied == occupied).all() and policy._weights == pytest.approx(weights, rel=1e-12)
+        assert policy._total == pytest.approx(weights.sum(), rel=1e-9) and policy.belief.max() <= 1
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+
+
+def test_the_planner_acts_as_the_whole_grid_reference(context, tiny_world):
+    tasks = []
+    for split in ("test_arrangement", "train"):
+        scan = tiny_world.split(split)[0]
+        tasks += random_tasks(tiny_world, context.store.path, scan, 6, seed=3)
+    result = compare_planners(tiny_world, context.store.path, tasks, context.config, seed=5)
+    assert result.episodes == 12 and result.steps > 12 * 5
+    assert result.agreement >= 0.99, f"{result.agreeing} of {result.steps} steps agree"
+
+
 def test_it_needs_the_world(context):
     with pytest.raises(AvosError, match="needs the world"):
         make_policy("bayesian", PolicyContext(context.store, None))
@@ -111,5 +176,7 @@ def test_bench_bayesian_command_reports_the_median(tiny_world_path):
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     assert "median" in result.output and "Home_101_2" in result.output
+    assert "reference (whole grid)" in result.output and "new (footprints)" in result.output
+    assert "same action in" in result.output
     result = CliRunner().invoke(app, [*args, "--set", "bayesian.voxel_size=-1"])
     assert result.exit_code == 2 and "bayesian.voxel_size" in result.output

@@ -1,4 +1,5 @@
-"""The baselines of SPEC §5 behind one interface (:class:`Policy`), found by name with :func:`make_policy`."""
+"""The baselines of docs/task.md ("Baselines and evaluations") behind one interface (:class:`Policy`), found by
+name with :func:`make_policy`."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""AIC: a policy trained only to approach the target so that the classifier grows more certain (SPEC §5).
+"""AIC: a policy trained only to approach the target so that the classifier grows more certain (docs/task.md,
+"Baselines and evaluations").
 
 A small Q-function over where the target's top box is and how big and confident it is: the target's row of
 ``objects`` is binned (horizontal offset from the centre, height, side, confidence; one extra cell for "no
@@ -82,7 +83,7 @@ def train_aic(
         f = store.scan(name, verify=False)
         n, moves = f.num_images, np.asarray(f.moves)
         stay = np.where(moves >= 0, moves, np.arange(n)[:, None])
-        for row in np.flatnonzero(np.asarray(f.in_view).any(axis=0)):
+        for row in f.target_rows():  # the instances present in the scan, not their look-alikes
             target = np.asarray(f.objects[:, row, :], dtype=np.float64)
             states.append(cells(target))
             nexts.append(offset + stay)

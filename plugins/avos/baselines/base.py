@@ -20,12 +20,12 @@ from avos.dataset import World
 from avos.dataset.instances import INSTANCE_IDS
 from avos.store import FeatureStore, ScanFeatures
 
-# columns of the ``objects`` observation (SPEC §2)
+# columns of the ``objects`` observation (docs/task.md, "What the agent observes")
 IS_TARGET, CENTRE_X, CENTRE_Y, SIZE, CONFIDENCE = range(5)
 
 
 class BayesianConfig(Strict):
-    """The voxel planner's grid, sensor model and decision rule (SPEC §5)."""
+    """The voxel planner's grid, sensor model and decision rule (docs/task.md, "Baselines and evaluations")."""
 
     voxel_size: float = Field(0.1, gt=0)  # metres
     rays: tuple[int, int] = (32, 18)  # depth rays across and down each view
@@ -46,7 +46,7 @@ class BayesianConfig(Strict):
 
 
 class BaselinesConfig(Strict):
-    """Settings of every baseline (SPEC §5)."""
+    """Settings of every baseline (docs/task.md, "Baselines and evaluations")."""
 
     threshold: float = Field(0.3, ge=0, le=1)  # random-threshold and certainty-threshold declare above it
     termination_random_p: float = Field(0.5, ge=0, le=1)  # random's chance to declare in the termination subtask

@@ -1,5 +1,5 @@
-"""The simple baselines of SPEC §5: random, random + threshold (and its certainty-threshold rule for
-termination), rotating, random navigation to unvisited poses, and forward.
+"""The simple baselines of docs/task.md ("Baselines and evaluations"): random, random + threshold (and its
+certainty-threshold rule for termination), rotating, random navigation to unvisited poses, and forward.
 
 Policies meant for one subtask only never declare elsewhere: rotating, random-unvisited and forward are for
 exploration and approaching, so their ``wants_to_declare`` is always False.
