@@ -131,7 +131,7 @@ def test_table_one_numbers_and_bold_per_scenario_column(report):
     # columns: RPN success, RPN length, GT success, GT length (RPN first, as in the paper)
     assert ours[4] == f"**{rate_text(4, 8)}**" and bayesian[4] == rate_text(1, 8) and random[4] == rate_text(2, 8)
     length, lo, hi = mean_interval([10, 12, 14, 20])
-    assert ours[5] == f"{length:.1f} ± {(hi - lo) / 2:.1f}"
+    assert ours[5] == f"{length:.1f} ({lo:.1f}–{hi:.1f})"
     assert bayesian[2] == f"**{rate_text(2, 4)}**" and ours[2] == rate_text(1, 4)
     assert random[2] == "–" and random[3] == "–"  # random did not run with RPN on this scenario
     apartment = rows[3:]

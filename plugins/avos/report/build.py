@@ -26,8 +26,9 @@ from avos.report.verdict import verdicts
 
 INTRO = (
     "Each number comes from the evaluation named in the inputs table, on the store it ran on: numbers from a "
-    "synthetic world are not results on the real AVD. ± is half the width of the 95% interval (Wilson for "
-    "rates, Student-t for mean lengths); the tables link to the per-episode CSVs behind them."
+    "synthetic world are not results on the real AVD. ± is half the width of the 95% Wilson interval of a "
+    "success rate; a mean length is followed by its 95% interval (Student-t, clipped at one action); the tables "
+    "link to the per-episode CSVs behind them."
 )
 
 

@@ -1,8 +1,9 @@
 """Tables I–IV of the paper (and the numbers of Fig. 5) from evaluation summaries, as Markdown and HTML.
 
-Rates are printed as in the paper (``.609``), lengths with one decimal; ``± h`` is half the width of the 95%
-interval the evaluation wrote (Wilson for rates, Student-t for lengths). The best success rate of each column
-(of each scenario block in Table I; of each row in Table IV, whose columns are the methods) is bold, ties
+Rates are printed as in the paper (``.609``) with ``± h``, half the width of the 95% Wilson interval the evaluation
+wrote; mean lengths with one decimal and their 95% interval itself (``21.2 (18.0–24.4)``: Student-t, clipped at one
+action, so it can be lopsided and never reaches below the shortest possible episode). The best success rate of
+each column (of each scenario block in Table I; of each row in Table IV, whose columns are the methods) is bold, ties
 included. Each such group of rates is also kept as a :class:`Contest`, from which :mod:`avos.report.verdict`
 writes the report's opening lines.
 """
@@ -94,11 +95,10 @@ def rate_cell(x: float | None, ci) -> Cell:
 
 
 def length_cell(x: float | None, ci) -> Cell:
-    """A mean length with one decimal and ``± half-interval``."""
+    """A mean length with one decimal and its interval ``(lo–hi)`` (none for fewer than two episodes)."""
     if x is None:
         return Cell("–")
-    half = _half(ci)
-    return Cell(f"{x:.1f}" if half is None else f"{x:.1f} ± {half:.1f}")
+    return Cell(f"{x:.1f}" if _half(ci) is None else f"{x:.1f} ({ci[0]:.1f}–{ci[1]:.1f})")
 
 
 def bold_best(cells: Sequence[Cell]) -> list[Cell]:
