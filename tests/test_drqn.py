@@ -1,11 +1,12 @@
-"""sb3_drqn.DRQN: targets, the SB3 surface (predict, save/load, resume, callbacks), masking, bad input."""
+"""sb3_drqn.DRQN: targets, the SB3 surface (predict, save/load, resume, callbacks), masking, bad input (and the
+observation spaces both learners refuse)."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from sb3_drqn import DRQN
+from sb3_drqn import DRQN, PQN
 from sb3_drqn.benchmark import BUDGET, EVAL_EVERY, make_cartpole_no_velocity, run
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -270,13 +271,14 @@ def test_callbacks_logger_and_evaluate_policy(tmp_path):
         (spaces.Text(5), "Text"),
     ],
 )
-def test_an_unsupported_observation_space_is_refused(space, named):
+@pytest.mark.parametrize("algorithm", [DRQN, PQN])
+def test_an_unsupported_observation_space_is_refused(space, named, algorithm):
     class Env(gym.Env):
         observation_space = space
         action_space = spaces.Discrete(2)
 
-    with pytest.raises(ValueError, match=f"cannot handle the observation space.*{named}"):
-        DRQN("MlpLstmPolicy", Env())
+    with pytest.raises(ValueError, match=f"{algorithm.__name__} cannot handle the observation space.*{named}"):
+        algorithm("MlpLstmPolicy", Env())
 
 
 def test_bad_settings_are_refused():

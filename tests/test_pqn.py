@@ -208,19 +208,6 @@ def test_callbacks_logger_and_evaluate_policy(tmp_path):
     assert mean > 0
 
 
-@pytest.mark.parametrize(
-    "space, named",
-    [(spaces.Tuple((spaces.Discrete(2), spaces.Discrete(3))), "Tuple"), (spaces.Text(5), "Text")],
-)
-def test_an_unsupported_observation_space_is_refused(space, named):
-    class Env(gym.Env):
-        observation_space = space
-        action_space = spaces.Discrete(2)
-
-    with pytest.raises(ValueError, match=f"PQN cannot handle the observation space.*{named}"):
-        PQN("MlpLstmPolicy", Env())
-
-
 def test_bad_settings_are_refused():
     with pytest.raises(ValueError, match="PQN needs a Discrete action space"):
         PQN("MlpLstmPolicy", "Pendulum-v1")
