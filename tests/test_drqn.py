@@ -98,6 +98,14 @@ def assert_same_greedy_rollout(model, other, env, seed: int, steps: int) -> None
         start = np.array([False])
 
 
+def assert_knows_the_two_step_q_values(model) -> None:
+    """The model's Q-values along the two-step episode (s0 then s1) are :attr:`TwoStepEnv.Q`."""
+    obs = th.tensor([[[1.0, 0.0]], [[0.0, 1.0]]])
+    with th.no_grad():
+        q, _ = model.policy.q_net(obs)
+    np.testing.assert_allclose(q[:, 0].numpy(), TwoStepEnv.Q, atol=0.05)
+
+
 def test_td_target_on_the_two_step_problem():
     model = small_drqn(TwoStepEnv(), gamma=0.5, sampler="episode", double_q=False)
     model.learn(40)
@@ -132,10 +140,7 @@ def test_learns_the_known_q_values_of_the_two_step_problem():
         exploration_final_eps=1.0,
     )
     model.learn(800)
-    obs = th.tensor([[[1.0, 0.0]], [[0.0, 1.0]]])  # one sequence: s0 then s1
-    with th.no_grad():
-        q, _ = model.policy.q_net(obs)
-    np.testing.assert_allclose(q[:, 0].numpy(), TwoStepEnv.Q, atol=0.05)
+    assert_knows_the_two_step_q_values(model)
 
 
 def test_burn_in_steps_do_not_enter_the_loss():

@@ -12,7 +12,13 @@ from sb3_drqn.pqn import q_lambda_returns
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from test_drqn import SMALL_NET, MaskedEnv, TwoStepEnv, assert_same_greedy_rollout
+from test_drqn import (
+    SMALL_NET,
+    MaskedEnv,
+    TwoStepEnv,
+    assert_knows_the_two_step_q_values,
+    assert_same_greedy_rollout,
+)
 
 th.set_num_threads(1)
 
@@ -137,10 +143,7 @@ def test_learns_the_known_q_values_of_the_two_step_problem():
         policy_kwargs=SMALL_NET,
     )
     model.learn(8000)
-    obs = th.tensor([[[1.0, 0.0]], [[0.0, 1.0]]])  # one sequence: s0 then s1
-    with th.no_grad():
-        q, _ = model.policy.q_net(obs)
-    np.testing.assert_allclose(q[:, 0].numpy(), TwoStepEnv.Q, atol=0.05)
+    assert_knows_the_two_step_q_values(model)
 
 
 def test_same_seed_gives_identical_weights():

@@ -204,6 +204,11 @@ def waiting_for(model: BaseAlgorithm) -> str | None:
     return "no update yet: waiting for the first rollout" if isinstance(model, PQN) else "no update yet"
 
 
+def _next_on_grid(steps: int, every: int) -> int:
+    """The first multiple of ``every`` after ``steps``: validations and checkpoints fall on a fixed grid."""
+    return (steps // every + 1) * every
+
+
 class _Monitor(BaseCallback):
     """Progress, learning curve (on a grid of ``validate_every`` steps and at the end), validation (keeps the
     best), checkpoints and the time limit."""
@@ -223,8 +228,8 @@ class _Monitor(BaseCallback):
     def _on_training_start(self) -> None:
         steps, every = self.model.num_timesteps, self.cfg.train.validate_every
         if (self.run / "curve.csv").is_file():  # resumed: the next point on the grid
-            self.next_validation = (steps // every + 1) * every
-        self.next_checkpoint = (steps // self.cfg.train.checkpoint_every + 1) * self.cfg.train.checkpoint_every
+            self.next_validation = _next_on_grid(steps, every)
+        self.next_checkpoint = _next_on_grid(steps, self.cfg.train.checkpoint_every)
 
     def _last_loss(self) -> float:
         """The latest training loss (the logger forgets its values at every dump)."""
@@ -255,10 +260,10 @@ class _Monitor(BaseCallback):
     def _on_step(self) -> bool:
         steps, every = self.model.num_timesteps, self.cfg.train.validate_every
         if steps >= self.next_validation:
-            self.next_validation = (steps // every + 1) * every
+            self.next_validation = _next_on_grid(steps, every)
             self._validate(steps)
         if steps >= self.next_checkpoint:
-            self.next_checkpoint = (steps // self.cfg.train.checkpoint_every + 1) * self.cfg.train.checkpoint_every
+            self.next_checkpoint = _next_on_grid(steps, self.cfg.train.checkpoint_every)
             save_checkpoint(self.model, self.run)
         if self.on_progress:
             state = {"steps": steps, "success": self._train_success(), "loss": self._last_loss()}
