@@ -21,6 +21,9 @@ def bench_eval(
     budget: int = typer.Option(125, min=1, help="Actions per episode."),
     baselines_config: Path = typer.Option(None, help="YAML of the baselines' settings (threshold, aic_weights, ...)."),
     set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set threshold=0.5."),
+    one_by_one: bool = typer.Option(
+        False, "--one-by-one", help="Play the trained agent one episode at a time (as before batching), to compare."
+    ),
 ) -> None:
     """Where search evaluation time goes: each method's episodes over the task list, timed one method at a time."""
     from avos.baselines import BaselinesConfig
@@ -45,6 +48,7 @@ def bench_eval(
             store, task_list, names, seed=seed, repeats_random=repeats_random, budget=budget, workers=workers,
             factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), where=str(tasks),
             on_method=lambda p: status.update(f"{p.method}: {p.seconds:.1f} s; running the next"),
+            batched=not one_by_one,
         )  # fmt: skip
     total = MethodProfile(
         "all",

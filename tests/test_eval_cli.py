@@ -188,3 +188,31 @@ def test_subtasks_keep_one_scenario(store, tmp_path):
     result = invoke("eval-subtasks", "--kind", "exploration", "--store", store, "--tasks", tasks, "--method", "random",
                     "--out", out, "--scenario", "test_kitchen")  # fmt: skip
     assert result.exit_code == 2 and "no split 'test_kitchen'" in result.output
+
+
+@pytest.mark.parametrize("previous_action", [False, True])
+def test_the_agent_plays_batched_as_one_by_one_whatever_the_workers_or_neighbours(
+    store, tmp_path, monkeypatch, previous_action
+):
+    import avos.evaluation.runner as runner
+    from avos.evaluation.agent import DrqnPolicy
+
+    saved_agent(store, tmp_path / "run", previous_action=previous_action)
+    tasks = some_tasks(store, per_scan=4)
+    method = f"ours:{tmp_path / 'run'}"
+    monkeypatch.setattr(runner, "AGENT_BATCH", 5)  # several batches, so that two workers share them
+    texts = []
+    for name, kwargs in [("one_by_one", {"batched": False}), ("batched", {}), ("two_workers", {"workers": 2})]:
+        evaluate_search(store, tasks, [method], tmp_path / name, budget=12, **kwargs)
+        texts.append((tmp_path / name / "episodes.csv").read_text())
+        monkeypatch.setattr(DrqnPolicy, "act", None)  # from here on, playing one by one would fail
+    assert texts[0] == texts[1] == texts[2]
+    # a task's episode does not depend on the tasks played beside it
+    evaluate_search(store, tasks[::-1], [method], tmp_path / "reversed", budget=12)
+    with open(tmp_path / "batched" / "episodes.csv") as fh:
+        forward = [{k: v for k, v in r.items() if k != "task"} for r in csv.DictReader(fh)]
+    with open(tmp_path / "reversed" / "episodes.csv") as fh:
+        backward = [{k: v for k, v in r.items() if k != "task"} for r in csv.DictReader(fh)]
+    assert backward[::-1] == forward
+    # the episodes differ, so the comparisons have something to compare
+    assert len({(r["reward"], r["first_in_view"], r["conf_10"]) for r in forward}) > 1

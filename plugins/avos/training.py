@@ -29,6 +29,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
+from avos.env.play import play_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
 from avos.parallel import progress_channel, run_units
 from avos.store import open_store
@@ -171,20 +172,30 @@ def agent_view(env: SearchVecEnv, previous_action: bool) -> SearchVecEnv | VecPr
     return VecPreviousAction(env) if previous_action else env
 
 
-def success_rate(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig) -> float:
-    """Greedy success rate of ``model`` on ``tasks``, all episodes stepped together (one batched forward a step)."""
-    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, observation=observation_mode(model))
-    env = agent_view(env, PREVIOUS_ACTION_KEY in model.observation_space.spaces)
-    obs = env.reset()
-    state, starts = None, np.ones(len(tasks), bool)
-    ended, success = np.zeros(len(tasks), bool), np.zeros(len(tasks), bool)
-    while not ended.all():  # a slot that has ended starts its task again; only its first episode counts
+def greedy_policy(model: BaseAlgorithm) -> Callable[[dict, np.ndarray], np.ndarray]:
+    """``model``'s greedy actions on batches of observations, its recurrent state carried between calls."""
+    state = None
+
+    def act(obs: dict, starts: np.ndarray) -> np.ndarray:
+        nonlocal state
         action, state = model.predict(obs, state, starts, deterministic=True)
-        obs, _, starts, infos = env.step(action)
-        for i in np.flatnonzero(starts & ~ended):
-            success[i] = infos[i]["is_success"]
-        ended |= starts
-    return float(success.mean())
+        return action
+
+    return act
+
+
+def greedy_episodes(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig, confidence_steps: int = 0):
+    """One greedy episode of ``model`` per task, all stepped together (one batched forward a step); the records
+    of :func:`avos.env.play.play_tasks`."""
+    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, step_info=True,
+                       observation=observation_mode(model))  # fmt: skip
+    env = agent_view(env, PREVIOUS_ACTION_KEY in model.observation_space.spaces)
+    return play_tasks(env, greedy_policy(model), confidence_steps)
+
+
+def success_rate(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig) -> float:
+    """Greedy success rate of ``model`` on ``tasks`` (see :func:`greedy_episodes`)."""
+    return float(np.mean([r["success"] for r in greedy_episodes(model, tables, tasks, config)]))
 
 
 def waiting_for(model: BaseAlgorithm) -> str | None:

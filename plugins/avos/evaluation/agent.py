@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from avos import AvosError
-from avos.env import SearchTables
+from avos.env import EnvConfig, SearchTables, Task
 from avos.env.rules import DECLARE, NUM_ACTIONS
 
 
@@ -95,6 +95,14 @@ class DrqnPolicy:
         self._start = False
         self._chosen = int(np.asarray(action).reshape(-1)[0])
         return self._chosen
+
+    def search_episodes(self, tasks: list[Task], budget: int, confidence_steps: int) -> list[dict]:
+        """One greedy search episode per task, all stepped together (one batched forward a step): the same
+        episodes as ``reset``/``act`` one by one (:func:`avos.env.play.play_tasks` gives the records)."""
+        from avos.training import greedy_episodes
+
+        config = EnvConfig(budget=budget, verify_checksums=False)
+        return greedy_episodes(self.model, self._tables, tasks, config, confidence_steps)
 
     def wants_to_declare(self, obs: dict, info: dict) -> bool:
         return self.act(obs, info) == DECLARE

@@ -55,6 +55,7 @@ def profile_eval(
     factory=make_method,
     where: str = "task list",
     on_method: Callable[[MethodProfile], None] | None = None,
+    batched: bool = True,
 ) -> list[MethodProfile]:
     """Run the search protocol's episodes of each method in turn and time them.
 
@@ -72,6 +73,8 @@ def profile_eval(
         Method name → policy (tests pass their own).
     on_method
         Called with each method's profile as soon as it is measured.
+    batched
+        As for ``avos eval``: the trained agent plays many episodes at once; False times it one by one.
 
     Returns
     -------
@@ -81,7 +84,8 @@ def profile_eval(
     tables = check_tasks(store, tasks, where)
     profiles = []
     for method in methods:
-        run = EpisodeRun(tables, list(tasks), [method], seed, repeats_random, budget, workers, factory=factory)
+        run = EpisodeRun(tables, list(tasks), [method], seed, repeats_random, budget, workers, factory=factory,
+                         batched=batched)  # fmt: skip
         start, cpu = time.perf_counter(), time.process_time()
         rows = run_episodes(run)
         seconds, cpu = time.perf_counter() - start, time.process_time() - cpu

@@ -12,6 +12,7 @@ baseline of :func:`avos.baselines.make_policy`. Methods whose moves are random r
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 from collections.abc import Callable, Sequence
@@ -31,6 +32,7 @@ from avos.store import RERUN, open_store
 RANDOM_METHODS = ("random", "random-threshold", "random-unvisited")
 CONFIDENCE_STEPS = 10  # the target's top-box confidence is recorded at the start and after each of these
 CONFIDENCE_COLUMNS = tuple(f"conf_{t}" for t in range(CONFIDENCE_STEPS + 1))
+AGENT_BATCH = 256  # search episodes a batched policy plays at once (one forward pass of this batch a step)
 
 # (method name, the tables it runs on) -> a policy with reset / act / wants_to_declare
 PolicyFactory = Callable[[str, SearchTables], object]
@@ -150,15 +152,18 @@ def search_episode(env: SearchEnv, policy, task: Task, rng: np.random.Generator,
         if terminated or truncated:
             break
     confidences += confidences[-1:] * (CONFIDENCE_STEPS + 1 - len(confidences))
-    return {
-        "declared": bool(terminated),
-        "success": bool(info["is_success"]),
-        "steps": steps,
-        "reward": reward,
-        "first_in_view": first_in_view,
-        **dict(zip(CONFIDENCE_COLUMNS, confidences, strict=True)),
-        "shortest": shortest,
-    }
+    return episode_columns(
+        {"declared": bool(terminated), "success": bool(info["is_success"]), "steps": steps, "reward": reward,
+         "first_in_view": first_in_view, "confidences": confidences, "shortest": shortest}
+    )  # fmt: skip
+
+
+def episode_columns(record: dict) -> dict:
+    """A search episode's CSV columns from its record (the fields of :func:`avos.env.play.play_tasks`): the
+    confidences become ``conf_0`` .. ``conf_10``."""
+    columns = {k: v for k, v in record.items() if k not in ("confidences", "shortest")}
+    confidences = dict(zip(CONFIDENCE_COLUMNS, record["confidences"], strict=True))
+    return {**columns, **confidences, "shortest": record["shortest"]}
 
 
 # -- many episodes -------------------------------------------------------------------------------------
@@ -168,6 +173,7 @@ class EpisodeJob:
 
     ``store`` is a store folder (or loaded tables when running in this process); ``episode`` a top-level
     function ``(env, policy, task, rng, extra) -> record`` and ``extras`` one value per task passed to it.
+    ``batched``: the policy plays search episodes many at once (its ``search_episodes``), not one by one.
     """
 
     store: Path | SearchTables
@@ -178,6 +184,7 @@ class EpisodeJob:
     episode: Callable = search_episode
     factory: PolicyFactory = make_method
     extras: tuple | None = None
+    batched: bool = False
 
 
 # Per process: the tables and policies of the last store and factory used, so that a worker loads the store
@@ -209,6 +216,10 @@ def policy_for(job: EpisodeJob):
 def run_chunk(job: EpisodeJob, units: Sequence[tuple[int, int]]) -> list[dict]:
     """The records of episodes ``units`` = (task index, repeat) of ``job``, in order."""
     tables, _ = _cached(job)
+    if job.batched:
+        tasks = [job.tasks[k] for k, _ in units]
+        records = policy_for(job).search_episodes(tasks, job.budget, CONFIDENCE_STEPS)
+        return [{"task": k, "repeat": r, **episode_columns(rec)} for (k, r), rec in zip(units, records, strict=True)]
     env = SearchEnv(tables, tasks=job.tasks, config=EnvConfig(budget=job.budget, verify_checksums=False))
     policy = policy_for(job)
     records = []
@@ -234,6 +245,7 @@ class EpisodeRun:
     episode: Callable = search_episode
     factory: PolicyFactory = make_method
     extras: tuple | None = None
+    batched: bool = True
     on_progress: Callable[[int, int], None] | None = field(default=None, repr=False)  # (done, total)
 
 
@@ -242,25 +254,25 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
 
     Each record holds the task's columns (task, repeat, scan, object, start, method, proposals, scenario,
     difficulty) and the episode function's. Work is split into chunks of consecutive episodes of one
-    method, run by ``avos.parallel.run_units`` in ``run.workers`` processes.
+    method, run by ``avos.parallel.run_units`` in ``run.workers`` processes. With ``run.batched``, a policy
+    that can (the trained agent) plays the search episodes of :data:`AGENT_BATCH` tasks at once; those chunks
+    do not depend on the number of workers, so neither do the results.
     """
     tables = run.tables
     store = tables if run.workers <= 1 else tables.store_path
     jobs, units = {}, []
     for method in run.methods:
-        jobs[method] = EpisodeJob(
-            store, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras
-        )
+        job = EpisodeJob(store, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras)
         # unknown names and unloadable runs fail here, before any work starts
-        if run.workers <= 1:
-            policy_for(jobs[method])
-        else:
-            run.factory(method, tables)
+        policy = policy_for(job) if run.workers <= 1 else run.factory(method, tables)
+        batched = run.batched and run.episode is search_episode and hasattr(policy, "search_episodes")
+        jobs[method] = dataclasses.replace(job, batched=batched)
     total = sum(len(run.tasks) * repeats_of(m, run.repeats_random) for m in run.methods)
     chunk = max(1, min(25, math.ceil(total / max(1, 4 * run.workers))))
     for method in run.methods:
         pairs = [(k, r) for k in range(len(run.tasks)) for r in range(repeats_of(method, run.repeats_random))]
-        units += [(jobs[method], pairs[i : i + chunk]) for i in range(0, len(pairs), chunk)]
+        size = AGENT_BATCH if jobs[method].batched else chunk
+        units += [(jobs[method], pairs[i : i + size]) for i in range(0, len(pairs), size)]
     groups = scan_groups(tables.store_info)
     proposals = str(tables.store_info.get("proposals", ""))
     results: list[tuple[int, list[dict]]] = []

@@ -42,6 +42,7 @@ def evaluate_search(
     factory=make_method,
     where: str = "task list",
     on_progress: Callable[[int, int], None] | None = None,
+    batched: bool = True,
 ) -> dict:
     """Run the search protocol and write ``out/episodes.csv`` and ``out/summary.json``; returns the summary.
 
@@ -57,11 +58,13 @@ def evaluate_search(
         Episode seed, repeats of random methods, worker processes, actions per episode.
     factory
         Method name → policy (tests pass their own).
+    batched
+        Let the trained agent play many episodes at once (the same episodes as one by one, faster).
     """
     tables = check_tasks(store, tasks, where)
     run = EpisodeRun(
         tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
-        on_progress=on_progress,
+        on_progress=on_progress, batched=batched,
     )  # fmt: skip
     rows = run_episodes(run)
     out = Path(out)
