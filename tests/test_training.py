@@ -172,7 +172,7 @@ def test_pqn_trains_on_index_observations_resumes_and_is_evaluated_on_full_ones(
     agent = PQN.load(run / "model.zip")
     vec = SearchVecEnv(store, 1, split="train", observation="index", config=__import__("avos").env.EnvConfig(budget=20))
     task = validation_tasks(vec.tables, 1, seed=3)[0]
-    indexed = agent_view(SearchVecEnv(vec.tables, 1, tasks=[task], observation="index"), previous_action=True)
+    indexed = agent_view(SearchVecEnv(vec.tables, 1, tasks=[task], observation="index"), {"previous_action"})
     policy = DrqnPolicy(run, vec.tables)
     env = SearchEnv(vec.tables, tasks=[task])
     obs, info = env.reset(options={"task": task})

@@ -14,7 +14,7 @@ import csv
 import json
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 from typing import Literal
 
@@ -25,10 +25,12 @@ from sb3_drqn import DRQN, PQN, PREVIOUS_ACTION_KEY, VecPreviousAction
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv
 
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
+from avos.env.inputs import TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
 from avos.parallel import progress_channel, run_units
@@ -49,6 +51,8 @@ class NetSettings(Strict):
     advantage_extra_key: str | None = "allowed"  # the reference code feeds the allowed actions here
     action_mask: bool = False  # mask impossible moves (the paper lets the agent learn them: -5)
     previous_action: bool = False  # feed the last action (one-hot) in as an input (not the paper's; R2D2 does)
+    target_row: bool = False  # the target's row of the object matrix straight into the advantage stream too
+    visited: bool = False  # which moves lead to poses visited this episode, visits here ("ours + visited")
     input_noise: dict[str, float] = {"objects": 0.1, "view": 0.05, "crop": 0.05}
     input_dropout: dict[str, float] = {"objects": 0.1, "view": 0.1, "crop": 0.1}
     layer_norm: bool = False  # a LayerNorm after every hidden layer (PQN's; not the paper's)
@@ -129,19 +133,33 @@ ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"drqn": DRQN, "pqn": PQN}
 
 
 #: NetSettings fields that are policy arguments or env wrappers, not ``net_arch`` sizes.
-NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "input_noise", "input_dropout", "layer_norm"}
+NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "target_row", "visited", "input_noise",
+                "input_dropout", "layer_norm"}  # fmt: skip
 
 
 def policy_kwargs(net: NetSettings) -> dict:
     """The recurrent dueling Q policy arguments of a network config."""
     return {
         "net_arch": net.model_dump(exclude=NOT_NET_ARCH),
-        "advantage_extra_key": net.advantage_extra_key,
+        "advantage_extra_key": advantage_keys(net),
         "action_mask_key": "allowed" if net.action_mask else None,
         "input_noise": net.input_noise,
         "input_dropout": net.input_dropout,
         "layer_norm": net.layer_norm,
     }
+
+
+def advantage_keys(net: NetSettings) -> str | list[str] | None:
+    """The observation keys fed straight into the advantage stream: ``advantage_extra_key``, and the target's row."""
+    if not net.target_row:
+        return net.advantage_extra_key
+    return [k for k in (net.advantage_extra_key, TARGET_KEY) if k is not None]
+
+
+def input_keys(net: NetSettings) -> set[str]:
+    """The observation keys the network's wrappers add (:func:`agent_view`)."""
+    flags = {PREVIOUS_ACTION_KEY: net.previous_action, TARGET_KEY: net.target_row, VISITED_KEY: net.visited}
+    return {key for key, wanted in flags.items() if wanted}
 
 
 def run_algorithm(run: Path) -> type[BaseAlgorithm]:
@@ -167,9 +185,12 @@ def validation_tasks(tables, count: int, seed: int) -> list[Task]:
     return tasks
 
 
-def agent_view(env: SearchVecEnv, previous_action: bool) -> SearchVecEnv | VecPreviousAction:
-    """The env as the agent sees it: with the previous action added to the observations when it takes it."""
-    return VecPreviousAction(env) if previous_action else env
+def agent_view(env: SearchVecEnv, keys: Collection[str]) -> VecEnv:
+    """The env as an agent that reads observation ``keys`` sees it: with the wrappers that add the previous action,
+    the target's row and the visited poses when ``keys`` holds theirs (the other keys are the env's own)."""
+    if TARGET_KEY in keys or VISITED_KEY in keys:
+        env = VecAgentInputs(env, target=TARGET_KEY in keys, visited=VISITED_KEY in keys)
+    return VecPreviousAction(env) if PREVIOUS_ACTION_KEY in keys else env
 
 
 def greedy_policy(model: BaseAlgorithm) -> Callable[[dict, np.ndarray], np.ndarray]:
@@ -189,7 +210,7 @@ def greedy_episodes(model: BaseAlgorithm, tables, tasks: list[Task], config: Env
     of :func:`avos.env.play.play_tasks`."""
     env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, step_info=True,
                        observation=observation_mode(model))  # fmt: skip
-    env = agent_view(env, PREVIOUS_ACTION_KEY in model.observation_space.spaces)
+    env = agent_view(env, model.observation_space.spaces)
     return play_tasks(env, greedy_policy(model), confidence_steps)
 
 
@@ -454,7 +475,7 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
         store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed, observation=cfg.train.observation
     )
     tables, lookup = env.tables, lookup_paths(env, store)
-    env = agent_view(env, cfg.net.previous_action)
+    env = agent_view(env, input_keys(cfg.net))
     # one validation set for every seed of the run (and for any run with the same train.seed): comparable curves
     tasks = validation_tasks(tables, cfg.train.validation_tasks, cfg.train.seed)
     resumed = _has_checkpoint(model_class, run)

@@ -16,7 +16,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from avos.config import load_config
 from avos.env import SearchVecEnv
-from avos.training import TrainConfig, agent_view, lookup_paths, make_model
+from avos.training import TrainConfig, agent_view, input_keys, lookup_paths, make_model
 
 
 @dataclass
@@ -88,7 +88,7 @@ def learning_speed(
     )
     lookup = lookup_paths(env, store)
     with tempfile.TemporaryDirectory() as run:
-        model = make_model(cfg, agent_view(env, cfg.net.previous_action), lookup, Path(run), seed)
+        model = make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(run), seed)
         watch = _Stopwatch(seconds)
         model.learn(10**12, callback=watch)
     (t0, steps0, samples0, updates0), (t1, steps1, samples1, updates1) = watch.start, watch.end

@@ -6,7 +6,7 @@ Data path of one step (``net_arch`` keys in brackets)::
       └─ concat of all branches ── MLP [pre_lstm] ── LSTM [lstm_hidden × lstm_layers]
            ├─ MLP [value] ── Linear → V
            └─ MLP [advantage] ─┬─ Linear → A            Q = V + A − mean(A)
-                               └─ (obs[advantage_extra_key] concatenated here, if set)
+                               └─ (obs[advantage_extra_key] concatenated here, if set; a list: each key)
 
 ``row_mlp={key: [sizes]}`` treats a 2-d Box key as a set of rows (DeepSets style): one MLP, shared by all
 rows, encodes each row, and the branch gets the max and the mean over rows of those codes. A feature that means
@@ -203,7 +203,8 @@ class RecurrentDuelingQNetwork(nn.Module):
     activation_fn
         Activation after every hidden layer.
     action_mask_key, advantage_extra_key
-        Dict keys used as the action mask and as the extra advantage input; they are not branch inputs.
+        Dict keys used as the action mask and as the extra advantage input (a key or a list of keys, concatenated
+        in that order); they are not branch inputs.
     input_noise
         σ of the multiplicative Gaussian noise x·(1 + N(0, σ)), one float for every key or ``{key: σ}``.
     input_dropout
@@ -224,7 +225,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         net_arch: dict[str, Any] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         action_mask_key: str | None = None,
-        advantage_extra_key: str | None = None,
+        advantage_extra_key: str | list[str] | None = None,
         input_noise: float | dict[str, float] | None = None,
         input_dropout: float | dict[str, float] | None = None,
         normalize_images: bool = True,
@@ -242,17 +243,19 @@ class RecurrentDuelingQNetwork(nn.Module):
         self.n_actions = n_actions
         self.normalize_images = normalize_images
         self.action_mask_key = action_mask_key
-        self.advantage_extra_key = advantage_extra_key
+        extra_keys = [advantage_extra_key] if isinstance(advantage_extra_key, str) else list(advantage_extra_key or [])
+        self.advantage_extra_keys = extra_keys
 
         subspaces = as_dict(
             observation_space.spaces if isinstance(observation_space, spaces.Dict) else observation_space
         )
-        for role, key in (("action_mask_key", action_mask_key), ("advantage_extra_key", advantage_extra_key)):
+        roles = [("action_mask_key", action_mask_key)] + [("advantage_extra_key", key) for key in extra_keys]
+        for role, key in roles:
             if key is not None and (not isinstance(observation_space, spaces.Dict) or key not in subspaces):
                 raise ValueError(f"{role}={key!r} is not a key of the Dict observation space {observation_space}.")
         if action_mask_key is not None and get_flattened_obs_dim(subspaces[action_mask_key]) != n_actions:
             raise ValueError(f"action_mask_key {action_mask_key!r} must hold one entry per action ({n_actions}).")
-        self.input_keys = [key for key in subspaces if key not in (action_mask_key, advantage_extra_key)]
+        self.input_keys = [key for key in subspaces if key != action_mask_key and key not in extra_keys]
         if not self.input_keys:
             raise ValueError(f"The observation space {observation_space} leaves no key to feed the network.")
         self.lookup = lookup
@@ -290,7 +293,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         self.value_mlp, value_dim = mlp(latent_dim, arch["value"])
         self.value_out = nn.Linear(value_dim, 1)
         self.advantage_mlp, adv_dim = mlp(latent_dim, arch["advantage"])
-        extra_dim = 0 if advantage_extra_key is None else get_flattened_obs_dim(subspaces[advantage_extra_key])
+        extra_dim = sum(get_flattened_obs_dim(subspaces[key]) for key in extra_keys)
         self.advantage_out = nn.Linear(adv_dim + extra_dim, n_actions)
 
     @property
@@ -361,8 +364,8 @@ class RecurrentDuelingQNetwork(nn.Module):
         latent = self.post_lstm(lstm_out)
         value = self.value_out(self.value_mlp(latent))
         adv_in = self.advantage_mlp(latent)
-        if self.advantage_extra_key is not None:
-            adv_in = th.cat([adv_in, parts[self.advantage_extra_key]], dim=-1)
+        if self.advantage_extra_keys:
+            adv_in = th.cat([adv_in, *(parts[key] for key in self.advantage_extra_keys)], dim=-1)
         advantage = self.advantage_out(adv_in)
         q_values = value + advantage - advantage.mean(dim=-1, keepdim=True)
         mask = self.action_mask(parts)
@@ -443,7 +446,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         net_arch: dict[str, Any] | None = None,
         activation_fn: type[nn.Module] = nn.ReLU,
         action_mask_key: str | None = None,
-        advantage_extra_key: str | None = None,
+        advantage_extra_key: str | list[str] | None = None,
         input_noise: float | dict[str, float] | None = None,
         input_dropout: float | dict[str, float] | None = None,
         normalize_images: bool = True,

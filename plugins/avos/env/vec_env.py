@@ -198,6 +198,13 @@ class SearchVecEnv(VecEnv):
             self._finish_episodes(ended, declare, success, truncated, infos, final)
         return self._output(self._observe()), rewards, dones, infos
 
+    @property
+    def poses(self) -> np.ndarray:
+        """Int64 [n_envs]: each slot's current image, a global index into ``self.tables`` (read-only view)."""
+        view = self._image.view()
+        view.flags.writeable = False
+        return view
+
     def action_masks(self) -> np.ndarray:
         """Bool [n_envs, 7]: the actions whose move exists in each slot's current pose."""
         return self.tables.legal.reshape(-1, NUM_ACTIONS)[self._image]

@@ -10,7 +10,21 @@ import numpy as np
 
 from avos import AvosError
 from avos.env import EnvConfig, SearchTables, Task
+from avos.env.inputs import TARGET_KEY, VISITED_KEY, VisitCounts, target_row
 from avos.env.rules import DECLARE, NUM_ACTIONS
+
+
+def agent_files(run: Path) -> tuple[Path, Path]:
+    """The model file and the run folder (config, ``run.json``) of ``ours:RUN``: ``RUN/model.zip``, or a seed
+    folder's ``best.zip`` with its parent's config."""
+    if (run / "model.zip").is_file():
+        return run / "model.zip", run
+    if (run / "best.zip").is_file() and (run.parent / "config.yaml").is_file():
+        return run / "best.zip", run.parent
+    raise AvosError(
+        f"{run / 'model.zip'}: no trained model; give a run folder written by `avos train` (ours:RUN) or one of "
+        "its seed folders (ours:RUN/seed_0)."
+    )
 
 
 class DrqnPolicy:
@@ -22,12 +36,14 @@ class DrqnPolicy:
     ``wants_to_declare`` feeds the observation through the network too (the state moves on) and is true
     when the greedy action is ``declare``. An agent trained with its previous action as an input
     (``net.previous_action``) gets the move that brought the robot to its pose: its own choice, or the oracle's
-    in the termination protocol.
+    in the termination protocol; one trained with the target's row or the visited poses as inputs gets them as
+    :class:`~avos.env.inputs.VecAgentInputs` computes them in training.
 
     Parameters
     ----------
     run
-        The training run folder (holding ``model.zip`` and ``config.yaml``).
+        The training run folder (holding ``model.zip``, the kept seed, and ``config.yaml``), or one of its seed
+        folders ``RUN/seed_K`` (that seed's ``best.zip``).
     tables
         The store the agent will see; its embedding width must match the model's.
     """
@@ -39,11 +55,9 @@ class DrqnPolicy:
 
         from avos.training import run_algorithm
 
-        path = Path(run) / "model.zip"
-        if not path.is_file():
-            raise AvosError(f"{path}: no trained model; give a run folder written by `avos train` (ours:RUN).")
+        path, root = agent_files(Path(run))
         self.name = f"ours:{run}"
-        run_info = Path(run) / "run.json"
+        run_info = root / "run.json"
         trained_on = json.loads(run_info.read_text()).get("proposals") if run_info.is_file() else None
         store_proposals = tables.store_info.get("proposals")
         if trained_on and trained_on != store_proposals:
@@ -53,7 +67,7 @@ class DrqnPolicy:
                 "agent per type)."
             )
         width = tables.embedding_dim
-        self.model = load_with_full_observations(run_algorithm(run), path, {"view": width, "crop": width}, "cpu")
+        self.model = load_with_full_observations(run_algorithm(root), path, {"view": width, "crop": width}, "cpu")
         space = self.model.observation_space
         want = space["view"].shape[0]
         if want != tables.embedding_dim:
@@ -65,11 +79,15 @@ class DrqnPolicy:
         self._tables = tables
         self._previous_key = PREVIOUS_ACTION_KEY if PREVIOUS_ACTION_KEY in space.spaces else None
         self._one_hot = one_hot
+        self._target = TARGET_KEY in space.spaces
+        self._visits = VisitCounts(tables.next_pose, 1) if VISITED_KEY in space.spaces else None
         self.reset({}, np.random.default_rng())
 
     def reset(self, info: dict, rng: np.random.Generator) -> None:
         self._state, self._start = None, True
         self._pose, self._chosen = -1, -1  # the pose it last acted at, and the action it chose there
+        if self._visits is not None:
+            self._visits.restart(np.array([0]))
 
     def _pose_of(self, info: dict) -> int:
         return self._tables.image_index(self._tables.scan_index(info["scan"]), info["image"])
@@ -85,10 +103,15 @@ class DrqnPolicy:
 
     def act(self, obs: dict, info: dict) -> int:
         batch = {key: np.asarray(value, dtype=self._dtypes[key])[None] for key, value in obs.items()}
+        pose = self._pose_of(info)
         if self._previous_key is not None:
-            pose = self._pose_of(info)
             batch[self._previous_key] = self._one_hot(np.array([self._previous_action(pose)]), NUM_ACTIONS, 1)
-            self._pose = pose
+        if self._target:
+            batch[TARGET_KEY] = target_row(batch["objects"])
+        if self._visits is not None:
+            self._visits.visit(np.array([pose]))
+            batch[VISITED_KEY] = self._visits.features(np.array([pose]))
+        self._pose = pose
         action, self._state = self.model.predict(
             batch, self._state, episode_start=np.array([self._start]), deterministic=True
         )
