@@ -55,7 +55,12 @@ def _run_with_progress(label: str, fn, **kwargs) -> dict:
 def eval_command(
     store: Path = typer.Option(..., "--store", help="Feature store (`avos cache-features` output)."),
     tasks: Path = typer.Option(..., "--tasks", help="Task list (`avos make-tasks --kind search`)."),
-    method: list[str] = typer.Option(..., "--method", help="ours:RUN, random, random-threshold, bayesian, ..."),
+    method: list[str] = typer.Option(
+        ...,
+        "--method",
+        help="ours:RUN (the kept seed; ours:RUN/seed_K one seed, ours:RUN/seed_* every seed), random, "
+        "random-threshold, bayesian, ...",
+    ),
     out: Path = typer.Option(..., "--out", help="Output folder (episodes.csv, summary.json)."),
     workers: int = typer.Option(2, help="Worker processes."),
     repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),
@@ -92,7 +97,9 @@ def eval_subtasks_command(
     kind: str = typer.Option(..., "--kind", help=" | ".join(KINDS)),
     store: Path = typer.Option(..., "--store", help="Feature store (`avos cache-features` output)."),
     tasks: Path = typer.Option(..., "--tasks", help="Task list: search tasks (exploration) or approach tasks."),
-    method: list[str] = typer.Option(..., "--method", help="ours:RUN, bayesian, rotating, forward, aic, ..."),
+    method: list[str] = typer.Option(
+        ..., "--method", help="ours:RUN (ours:RUN/seed_* every seed), bayesian, rotating, forward, aic, ..."
+    ),
     out: Path = typer.Option(..., "--out", help="Output folder (episodes.csv, summary.json, PNG plot)."),
     workers: int = typer.Option(2, help="Worker processes."),
     repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),

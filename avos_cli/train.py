@@ -12,7 +12,7 @@ from avos.training import plot_learning_curve, plot_validation_curves, train
 from rich.table import Table
 
 from avos_cli import CONFIGS
-from avos_cli.console import console, progress
+from avos_cli.console import console, number_table, progress
 
 
 def train_command(
@@ -75,6 +75,27 @@ def curve_command(
         console.print(f"Wrote [bold]{curve.with_suffix('.png')}[/]")
 
 
+def choose_command(
+    runs: list[Path] = typer.Argument(..., help="Finished run folders of `avos train`, the simplest config first."),
+) -> None:
+    """Choose among runs (configs) by validation alone: the best mean over seeds of each seed's validation success
+    (training scans). Test results are never read."""
+    from avos.selection import choose_run
+
+    best, results = choose_run(runs)
+    numbers = sorted({k for r in results for k in r.seeds})
+    first = results[0]
+    table = number_table(
+        f"validation success ({first.validation_tasks} training-scan tasks, train.seed {first.validation_seed})",
+        ("run", *(f"seed {k}" for k in numbers), "mean", "kept seed", "chosen"),
+    )
+    for r in results:
+        cells = (f"{r.seeds[k]:.3f}" if k in r.seeds else "–" for k in numbers)
+        table.add_row(str(r.run), *cells, f"{r.mean:.3f}", str(r.kept_seed), "✓" if r is best else "")
+    console.print(table)
+    console.print(f"Chosen: [bold]{best.run}[/] (its kept seed {best.kept_seed} is ours:{best.run})")
+
+
 def bench_learn_command(
     store: Path = typer.Option(..., "--store", help="Feature store to learn on (its training split)."),
     config: list[Path] = typer.Option(
@@ -117,4 +138,5 @@ def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add this group's commands to the app."""
     app.command("train")(train_command)
     app.command("curve")(curve_command)
+    app.command("choose")(choose_command)
     bench.command("learn")(bench_learn_command)

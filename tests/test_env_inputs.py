@@ -60,7 +60,9 @@ def test_the_wrapper_counts_each_episode_apart(store):  # noqa: F811
     assert ended > 0
 
 
-@pytest.mark.parametrize("inputs", [["net.visited=true"], ["net.target_row=true", "net.visited=true"]])
+@pytest.mark.parametrize(
+    "inputs", [["net.visited=true"], ["net.target_row=true", "net.visited=true", "net.auxiliary=true"]]
+)
 def test_an_agent_with_the_extra_inputs_plays_batched_as_one_by_one(store, tmp_path, inputs):  # noqa: F811
     run = tmp_path / "run"
     train("configs/pqn.yaml", store, run, PQN_TINY + inputs)
@@ -71,10 +73,43 @@ def test_an_agent_with_the_extra_inputs_plays_batched_as_one_by_one(store, tmp_p
     for name, batched in [("one", False), ("batched", True)]:
         evaluate_search(store, tasks, [f"ours:{run}"], tmp_path / name, budget=20, batched=batched)
         texts.append((tmp_path / name / "episodes.csv").read_text())
-    assert texts[0] == texts[1]
+    assert texts[0] == texts[1]  # with the auxiliary head: real labels batched, zeros one by one, the same play
     rows = list(csv.DictReader(open(tmp_path / "batched" / "episodes.csv")))
     assert len({(r["steps"], r["reward"], r["first_in_view"]) for r in rows}) > 1
-    # a seed folder is an agent too
-    evaluate_search(store, tasks, [f"ours:{run}/seed_0"], tmp_path / "seed", budget=20)
+    # a seed folder is an agent too, and seed_* names them all
+    summary = evaluate_search(store, tasks, [f"ours:{run}/seed_*"], tmp_path / "seed", budget=20)
+    assert list(summary["methods"]) == [f"ours:{run}/seed_0"]
     seed_rows = list(csv.DictReader(open(tmp_path / "seed" / "episodes.csv")))
     assert [r["steps"] for r in seed_rows] == [r["steps"] for r in rows]  # one seed: it is the kept one
+
+
+def test_the_auxiliary_labels_by_hand_and_the_q_values_ignore_them(store, tmp_path):  # noqa: F811
+    from avos.env.inputs import AUXILIARY_KEY, auxiliary_labels
+    from sb3_drqn import PQN
+
+    env = SearchVecEnv(store, 4, split="train", seed=1)
+    env.reset()
+    t, poses, rows = env.tables, env.poses.copy(), env.target_rows.copy()
+    labels = auxiliary_labels(t, poses, rows)
+    flat = poses * 33 + rows
+    assert labels[:, 0].tolist() == t.declarable[flat].astype(float).tolist()
+    expected = [min(d if d >= 0 else 20, 20) / 20 for d in t.shortest[flat].tolist()]
+    np.testing.assert_allclose(labels[:, 1], expected)
+    run = tmp_path / "run"
+    train("configs/pqn.yaml", store, run, PQN_TINY + ["net.auxiliary=true", "train.total_steps=1024"])
+    model = PQN.load(run / "model.zip")
+    assert AUXILIARY_KEY in model.observation_space.spaces and model.policy.q_net.auxiliary_head is not None
+    # the labels are no input: the Q-values do not move when they change
+    model.policy.set_training_mode(False)  # no input noise
+    obs = {k: torch.as_tensor(np.asarray(v))[None, None] for k, v in model.observation_space.sample().items()}
+    q1, _ = model.policy.q_net(obs)
+    obs[AUXILIARY_KEY] = 1 - obs[AUXILIARY_KEY]
+    q2, _ = model.policy.q_net(obs)
+    assert torch.equal(q1, q2)
+
+
+def test_drqn_refuses_the_auxiliary_head(store, tmp_path):  # noqa: F811
+    from avos import AvosError
+
+    with pytest.raises(AvosError, match="net.auxiliary: only PQN"):
+        train("configs/ci.yaml", store, tmp_path / "run", ["train.total_steps=64", "net.auxiliary=true"])

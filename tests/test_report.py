@@ -18,6 +18,7 @@ from avos.fileio import write_json_atomic
 from avos.report.build import build_report
 from avos.report.episodes import GIF_FRAMES, choose_episode, replay
 from avos.report.inputs import find_outputs
+from avos.report.seeds import seeds_bootstrap
 from avos.report.tables import fmt_rate
 from avos.report.verdict import newcombe_interval, paired_bootstrap
 from PIL import Image
@@ -304,10 +305,11 @@ def test_verdict_pairs_the_tasks(tmp_path):
     build_report([folder], tmp_path / "r", episodes=False)
     lines = verdict_lines((tmp_path / "r" / "report.md").read_text())
     table_one = lines.index("- **Table I**: of 1 cell (success rates), the agent is better than the best baseline in "
-                            "1, worse in 0, not clearly different in 0.")  # fmt: skip
-    cell = lines[table_one + 1]
+                            "1, worse in 0, not clearly different in 0; better than every baseline in 1.")  # fmt: skip
+    cell, other = lines[table_one + 1], lines[table_one + 2]
     assert cell.startswith("  - New object arrangement · Ground truth: Ours .600 vs Random + threshold .500, +.100")
     assert "paired bootstrap over 40 tasks" in cell and cell.endswith(": better.")
+    assert other.startswith("  - New object arrangement · Ground truth: Ours .600 vs Random .075, +.525")
     unpaired = newcombe_interval(0.6, wilson_interval(24, 40), 0.5, wilson_interval(20, 40))
     assert unpaired[0] < 0  # the same rates as independent samples would not separate
 
@@ -350,3 +352,29 @@ def test_world_pictures_end_the_report(outputs, tmp_path):
     with pytest.raises(AvosError, match=f"{stats}: no contact_sheet.png"):
         build_report(outputs, tmp_path / "r2", episodes=False, world_stats=stats)
     assert not (tmp_path / "r2").exists()  # refused before anything is written
+
+
+def test_bootstrap_intervals_by_hand():
+    # d = (1, 1, 1, 0): a resample's mean is k/4 with k ~ Binomial(4, 3/4); P(k = 0) = 1/256 < 2.5% and
+    # P(k <= 1) = 13/256 = 5.1% > 2.5%, so the 2.5th percentile is .25; P(k = 4) = 81/256 > 2.5%, so the 97.5th is 1
+    assert paired_bootstrap(np.array([1, 1, 1, 0.0]), np.zeros(4)) == (0.25, 1.0)
+    # two seeds, one always right, one always wrong: a resample keeps both (1/2), or one of them twice (1/4 each)
+    assert seeds_bootstrap(np.array([[1, 1, 1.0], [0, 0, 0.0]])) == (0.0, 1.0)
+    # every seed alike: only the tasks vary, as in the paired case
+    assert seeds_bootstrap(np.array([[1, 1, 1, 0.0]] * 3)) == (0.25, 1.0)
+
+
+def test_the_seeds_table_gives_every_seed_and_their_mean(tmp_path):
+    seeds = {f"{OURS}/seed_{k}": [t < 10 + 5 * k for t in range(40)] for k in range(3)}
+    wins = {OURS: seeds[f"{OURS}/seed_1"], **seeds, "random": [t < 3 for t in range(40)]}
+    build_report([search_output(tmp_path / "eval", wins)], tmp_path / "r", episodes=False)
+    text = (tmp_path / "r" / "report.md").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| Table I · New object arrangement"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1:5] == [".375", ".250", ".375", ".500"]  # kept, seeds 0, 1, 2
+    assert cells[5].startswith(".375 (")  # the mean, with its interval
+    lo, hi = (float("0" + x) for x in re.findall(r"\.\d+", cells[5])[1:])
+    assert lo < 0.375 < hi
+    # the seeds stay out of Table I and the verdict: the kept agent is "Ours"
+    table_one = text[text.index("**Table I.") : text.index("**Table II") if "**Table II" in text else None]
+    assert "seed_" not in table_one and "seed_" not in "\n".join(verdict_lines(text))

@@ -30,7 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
-from avos.env.inputs import TARGET_KEY, VISITED_KEY, VecAgentInputs
+from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
 from avos.parallel import progress_channel, run_units
@@ -53,6 +53,7 @@ class NetSettings(Strict):
     previous_action: bool = False  # feed the last action (one-hot) in as an input (not the paper's; R2D2 does)
     target_row: bool = False  # the target's row of the object matrix straight into the advantage stream too
     visited: bool = False  # which moves lead to poses visited this episode, visits here ("ours + visited")
+    auxiliary: bool = False  # PQN: a head on the LSTM learns "declarable here?" and "how far?" (training labels)
     input_noise: dict[str, float] = {"objects": 0.1, "view": 0.05, "crop": 0.05}
     input_dropout: dict[str, float] = {"objects": 0.1, "view": 0.1, "crop": 0.1}
     layer_norm: bool = False  # a LayerNorm after every hidden layer (PQN's; not the paper's)
@@ -100,6 +101,7 @@ class PQNSettings(Strict):
     exploration_initial_eps: float = 1.0
     exploration_final_eps: float = 0.01
     exploration_steps: int = 100_000
+    auxiliary_coef: float = Field(1.0, ge=0.0)  # weight of the auxiliary head's error (with net.auxiliary)
 
 
 class TrainSettings(Strict):
@@ -133,8 +135,8 @@ ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"drqn": DRQN, "pqn": PQN}
 
 
 #: NetSettings fields that are policy arguments or env wrappers, not ``net_arch`` sizes.
-NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "target_row", "visited", "input_noise",
-                "input_dropout", "layer_norm"}  # fmt: skip
+NOT_NET_ARCH = {"advantage_extra_key", "action_mask", "previous_action", "target_row", "visited", "auxiliary",
+                "input_noise", "input_dropout", "layer_norm"}  # fmt: skip
 
 
 def policy_kwargs(net: NetSettings) -> dict:
@@ -146,6 +148,7 @@ def policy_kwargs(net: NetSettings) -> dict:
         "input_noise": net.input_noise,
         "input_dropout": net.input_dropout,
         "layer_norm": net.layer_norm,
+        "auxiliary_key": AUXILIARY_KEY if net.auxiliary else None,
     }
 
 
@@ -158,7 +161,8 @@ def advantage_keys(net: NetSettings) -> str | list[str] | None:
 
 def input_keys(net: NetSettings) -> set[str]:
     """The observation keys the network's wrappers add (:func:`agent_view`)."""
-    flags = {PREVIOUS_ACTION_KEY: net.previous_action, TARGET_KEY: net.target_row, VISITED_KEY: net.visited}
+    flags = {PREVIOUS_ACTION_KEY: net.previous_action, TARGET_KEY: net.target_row, VISITED_KEY: net.visited,
+             AUXILIARY_KEY: net.auxiliary}  # fmt: skip
     return {key for key, wanted in flags.items() if wanted}
 
 
@@ -187,9 +191,11 @@ def validation_tasks(tables, count: int, seed: int) -> list[Task]:
 
 def agent_view(env: SearchVecEnv, keys: Collection[str]) -> VecEnv:
     """The env as an agent that reads observation ``keys`` sees it: with the wrappers that add the previous action,
-    the target's row and the visited poses when ``keys`` holds theirs (the other keys are the env's own)."""
-    if TARGET_KEY in keys or VISITED_KEY in keys:
-        env = VecAgentInputs(env, target=TARGET_KEY in keys, visited=VISITED_KEY in keys)
+    the target's row, the visited poses and the auxiliary labels when ``keys`` holds theirs (the other keys are the
+    env's own)."""
+    added = {key: key in keys for key in (TARGET_KEY, VISITED_KEY, AUXILIARY_KEY)}
+    if any(added.values()):
+        env = VecAgentInputs(env, target=added[TARGET_KEY], visited=added[VISITED_KEY], auxiliary=added[AUXILIARY_KEY])
     return VecPreviousAction(env) if PREVIOUS_ACTION_KEY in keys else env
 
 
@@ -437,6 +443,10 @@ def make_model(
     seed
         Seeds the learner.
     """
+    if cfg.net.auxiliary and cfg.algorithm != "pqn":
+        raise AvosError(
+            "net.auxiliary: only PQN trains the auxiliary head; set algorithm: pqn or net.auxiliary: false."
+        )
     kwargs = {**policy_kwargs(cfg.net), "lookup_tables": lookup}
     common = dict(policy_kwargs=kwargs, tensorboard_log=str(run / "tb"), seed=seed, device=cfg.train.device)
     if cfg.algorithm == "drqn":

@@ -17,6 +17,11 @@ without a target network. ``forward(obs, states, episode_starts)`` runs sequence
 resetting the LSTM state to zeros where one starts (PQN's rollouts); without ``episode_starts`` a sequence is one
 episode (DRQN's replay).
 
+With ``auxiliary_key`` set, ``obs[auxiliary_key]`` holds per-step targets, never an input: a linear head predicts
+them from the LSTM output (:meth:`RecurrentDuelingQNetwork.q_and_auxiliary`), and a learner adds that prediction's
+error to its loss (PQN's ``auxiliary_coef``), so that the recurrent state learns what the targets say (UNREAL-style
+auxiliary tasks). The Q-values do not depend on the key, so it may hold anything (zeros) when acting.
+
 ``post_lstm`` is an MLP shared by both streams, between the LSTM and the stream MLPs. The paper's "FC 2048
 split 1024/1024 into the two streams" is the same function as ``post_lstm=[], value=[1024], advantage=[1024]``
 (two 1024-unit layers on the same input), which is how it is written here.
@@ -231,6 +236,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         normalize_images: bool = True,
         lookup: LookupTables | None = None,
         layer_norm: bool = False,
+        auxiliary_key: str | None = None,
     ):
         super().__init__()
         check_observation_space(observation_space)
@@ -249,13 +255,15 @@ class RecurrentDuelingQNetwork(nn.Module):
         subspaces = as_dict(
             observation_space.spaces if isinstance(observation_space, spaces.Dict) else observation_space
         )
-        roles = [("action_mask_key", action_mask_key)] + [("advantage_extra_key", key) for key in extra_keys]
+        self.auxiliary_key = auxiliary_key
+        roles = [("action_mask_key", action_mask_key), ("auxiliary_key", auxiliary_key)]
+        roles += [("advantage_extra_key", key) for key in extra_keys]
         for role, key in roles:
             if key is not None and (not isinstance(observation_space, spaces.Dict) or key not in subspaces):
                 raise ValueError(f"{role}={key!r} is not a key of the Dict observation space {observation_space}.")
         if action_mask_key is not None and get_flattened_obs_dim(subspaces[action_mask_key]) != n_actions:
             raise ValueError(f"action_mask_key {action_mask_key!r} must hold one entry per action ({n_actions}).")
-        self.input_keys = [key for key in subspaces if key != action_mask_key and key not in extra_keys]
+        self.input_keys = [key for key in subspaces if key not in (action_mask_key, auxiliary_key, *extra_keys)]
         if not self.input_keys:
             raise ValueError(f"The observation space {observation_space} leaves no key to feed the network.")
         self.lookup = lookup
@@ -295,6 +303,9 @@ class RecurrentDuelingQNetwork(nn.Module):
         self.advantage_mlp, adv_dim = mlp(latent_dim, arch["advantage"])
         extra_dim = sum(get_flattened_obs_dim(subspaces[key]) for key in extra_keys)
         self.advantage_out = nn.Linear(adv_dim + extra_dim, n_actions)
+        self.auxiliary_head = None
+        if auxiliary_key is not None:
+            self.auxiliary_head = nn.Linear(int(arch["lstm_hidden"]), get_flattened_obs_dim(subspaces[auxiliary_key]))
 
     @property
     def lstm_state_shape(self) -> tuple[int, int]:
@@ -356,11 +367,35 @@ class RecurrentDuelingQNetwork(nn.Module):
             ``(seq_len, batch, n_actions)`` with forbidden actions at −inf, and the LSTM state after the last
             step.
         """
+        parts, lstm_out, lstm_states = self._trunk(obs, lstm_states, episode_starts)
+        return self._q_values(parts, lstm_out), lstm_states
+
+    def q_and_auxiliary(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        lstm_states: LSTMStates | None = None,
+        episode_starts: th.Tensor | None = None,
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """As :meth:`forward`, and the auxiliary head's predictions with their targets, both ``(seq_len, batch,
+        dim)`` (needs ``auxiliary_key``)."""
+        if self.auxiliary_head is None:
+            raise ValueError("q_and_auxiliary needs a network built with auxiliary_key.")
+        parts, lstm_out, _ = self._trunk(obs, lstm_states, episode_starts)
+        return self._q_values(parts, lstm_out), self.auxiliary_head(lstm_out), parts[self.auxiliary_key]
+
+    def _trunk(
+        self, obs, lstm_states: LSTMStates | None, episode_starts: th.Tensor | None
+    ) -> tuple[dict[str, th.Tensor], th.Tensor, LSTMStates]:
+        """Flattened inputs, the LSTM output ``(seq_len, batch, hidden)`` and the final LSTM state."""
         obs = as_dict(obs)
         lead = tuple(next(iter(obs.values())).shape[:2])
         parts = self._flat_inputs(obs, lead)
         merged = th.cat([self.branches[k](self._encode(k, parts[k])) for k in self.input_keys], dim=-1)
         lstm_out, lstm_states = self._recur(self.pre_lstm(merged), lstm_states, episode_starts)
+        return parts, lstm_out, lstm_states
+
+    def _q_values(self, parts: dict[str, th.Tensor], lstm_out: th.Tensor) -> th.Tensor:
+        """The dueling streams on the LSTM output; forbidden actions at −inf."""
         latent = self.post_lstm(lstm_out)
         value = self.value_out(self.value_mlp(latent))
         adv_in = self.advantage_mlp(latent)
@@ -371,7 +406,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         mask = self.action_mask(parts)
         if mask is not None:
             q_values = q_values.masked_fill(~mask, float("-inf"))
-        return q_values, lstm_states
+        return q_values
 
     def _recur(
         self, x: th.Tensor, lstm_states: LSTMStates | None, episode_starts: th.Tensor | None
@@ -425,7 +460,8 @@ class RecurrentDuelingQPolicy(BasePolicy):
         Spaces of the env; the action space must be Discrete.
     lr_schedule
         Learning-rate schedule for the optimizer (over ``q_net`` only).
-    net_arch, activation_fn, action_mask_key, advantage_extra_key, input_noise, input_dropout, layer_norm
+    net_arch, activation_fn, action_mask_key, advantage_extra_key, input_noise, input_dropout, layer_norm,
+    auxiliary_key
         See :class:`RecurrentDuelingQNetwork`.
     target_network
         Keep a target copy of the network (DRQN); :class:`PQN` learns without one (``q_net_target`` is None).
@@ -452,6 +488,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         normalize_images: bool = True,
         lookup_tables: dict[str, str] | None = None,
         layer_norm: bool = False,
+        auxiliary_key: str | None = None,
         target_network: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
@@ -474,6 +511,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
             input_dropout=input_dropout,
             normalize_images=normalize_images,
             layer_norm=layer_norm,
+            auxiliary_key=auxiliary_key,
         )
         self.target_network = target_network
         self.lookup_tables = dict(lookup_tables) if lookup_tables else None

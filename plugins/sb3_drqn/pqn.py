@@ -154,6 +154,9 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         ``"mse"`` (PQN's) or ``"huber"``.
     max_grad_norm
         Gradient-norm clipping; None for none.
+    auxiliary_coef
+        Weight of the auxiliary head's mean squared error in the loss, for a policy with ``auxiliary_key`` (its
+        targets are that observation key; see :mod:`sb3_drqn.policies`).
     exploration_initial_eps, exploration_final_eps, exploration_steps
         ε decays linearly from the first to the second over this many environment steps (summed over envs).
     policy_kwargs
@@ -178,6 +181,7 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         reward_scale: float = 1.0,
         loss: str = "mse",
         max_grad_norm: float | None = 10.0,
+        auxiliary_coef: float = 1.0,
         exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.01,
         exploration_steps: int = 100_000,
@@ -220,6 +224,7 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         self.reward_scale = reward_scale
         self.loss = loss
         self.max_grad_norm = max_grad_norm
+        self.auxiliary_coef = auxiliary_coef
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
         self.exploration_steps = exploration_steps
@@ -349,17 +354,28 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         returns = self.rollout_returns()
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
-        losses = []
+        net = self.policy.q_net
+        losses, auxiliary = [], []
         for _ in range(self.n_epochs):
             for envs in self.minibatches():
                 obs = {key: value[:, envs] for key, value in rollout.observations.items()}
                 states = tuple(s[:, envs] for s in rollout.initial_states)
-                q_values, _ = self.policy.q_net(obs, states, rollout.episode_starts[:, envs])
+                starts = rollout.episode_starts[:, envs]
+                if net.auxiliary_head is None:
+                    q_values, _ = net(obs, states, starts)
+                    extra = 0.0
+                else:
+                    q_values, predicted, target = net.q_and_auxiliary(obs, states, starts)
+                    extra = F.mse_loss(predicted, target)
+                    auxiliary.append(extra.item())
                 taken = q_values.gather(-1, rollout.actions[:, envs].unsqueeze(-1)).squeeze(-1)
-                losses.append(self._gradient_step(LOSSES[self.loss](taken, returns[:, envs]), taken.numel()))
+                loss = LOSSES[self.loss](taken, returns[:, envs]) + self.auxiliary_coef * extra
+                losses.append(self._gradient_step(loss, taken.numel()))
         self.policy.set_training_mode(False)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/loss", float(np.mean(losses)))
+        if auxiliary:
+            self.logger.record("train/auxiliary_loss", float(np.mean(auxiliary)))
         self.logger.record("train/q_values", float(rollout.values.mean()))
 
     def dump_logs(self, iteration: int = 0) -> None:

@@ -7,8 +7,12 @@
   episode (an impossible move leads back to the current pose, so it counts as visited), and how often the current
   pose has been seen, ``min(count, 10) / 10``: 7 floats. It needs the episode's history, which
   :class:`VisitCounts` keeps per episode slot.
+- ``auxiliary`` (:data:`AUXILIARY_KEY`): no input but training labels that the training scans provide, for an
+  auxiliary head on the recurrent state: whether the target is declarable here (0/1), and the fewest actions to a
+  correct declaration, ``min(d, 20) / 20`` (1 when none is reachable). The network never reads it (its Q-values
+  do not depend on it); the evaluation's one-by-one agent gets zeros there.
 
-:class:`VecAgentInputs` adds either or both to a :class:`~avos.env.SearchVecEnv`'s observations; the evaluation's
+:class:`VecAgentInputs` adds any of them to a :class:`~avos.env.SearchVecEnv`'s observations; the evaluation's
 one-episode-at-a-time agent uses :func:`target_row` and :class:`VisitCounts` directly, so both paths compute the
 same inputs.
 """
@@ -19,10 +23,13 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES
 from avos.env.rules import DECLARE, NUM_ACTIONS
 
 TARGET_KEY = "target"
 VISITED_KEY = "visited"
+AUXILIARY_KEY = "auxiliary"
+AUXILIARY_STEPS = 20  # distances are capped here: beyond, "far"
 MOVES = [a for a in range(NUM_ACTIONS) if a != DECLARE]
 VISIT_SCALE = 10  # counts above this read as "seen many times"
 
@@ -66,41 +73,54 @@ class VisitCounts:
         return np.concatenate([ahead, here[:, None]], axis=1).astype(np.float32)
 
 
-def input_spaces(target: bool, visited: bool) -> dict[str, spaces.Box]:
+def auxiliary_labels(tables, poses: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Float32 [n, 2]: the ``auxiliary`` labels of targets ``rows`` at ``poses`` (global images of ``tables``)."""
+    flat = poses * NUM_INSTANCES + rows
+    distance = tables.shortest[flat].astype(np.float64)
+    distance[distance < 0] = AUXILIARY_STEPS
+    far = np.minimum(distance, AUXILIARY_STEPS) / AUXILIARY_STEPS
+    return np.stack([tables.declarable[flat], far], axis=1).astype(np.float32)
+
+
+def input_spaces(target: bool, visited: bool, auxiliary: bool = False) -> dict[str, spaces.Box]:
     """The observation keys the inputs add, with their spaces."""
     added = {}
     if target:
         added[TARGET_KEY] = spaces.Box(-np.inf, np.inf, shape=(5,), dtype=np.float32)
     if visited:
         added[VISITED_KEY] = spaces.Box(0.0, 1.0, shape=(len(MOVES) + 1,), dtype=np.float32)
+    if auxiliary:
+        added[AUXILIARY_KEY] = spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32)
     return added
 
 
 class VecAgentInputs(VecEnvWrapper):
-    """Add the ``target`` and/or ``visited`` inputs to a SearchVecEnv's observations (also to
+    """Add the ``target``, ``visited`` and ``auxiliary`` keys to a SearchVecEnv's observations (also to
     ``infos[i]["terminal_observation"]``).
 
     Parameters
     ----------
     venv
-        A :class:`~avos.env.SearchVecEnv` (not wrapped: the wrapper reads its poses).
-    target, visited
-        Which inputs to add.
+        A :class:`~avos.env.SearchVecEnv` (not wrapped: the wrapper reads its poses and targets).
+    target, visited, auxiliary
+        Which keys to add.
     """
 
-    def __init__(self, venv: VecEnv, target: bool = False, visited: bool = False):
-        self.target, self.visited = target, visited
-        space = spaces.Dict({**venv.observation_space.spaces, **input_spaces(target, visited)})
+    def __init__(self, venv: VecEnv, target: bool = False, visited: bool = False, auxiliary: bool = False):
+        self.target, self.visited, self.auxiliary = target, visited, auxiliary
+        space = spaces.Dict({**venv.observation_space.spaces, **input_spaces(target, visited, auxiliary)})
         super().__init__(venv, observation_space=space)
         self.tables = venv.tables
         self.visits = VisitCounts(venv.tables.next_pose, venv.num_envs) if visited else None
 
-    def _with(self, obs: dict, poses: np.ndarray, slots: np.ndarray | None = None) -> dict:
+    def _with(self, obs: dict, poses: np.ndarray, rows: np.ndarray, slots: np.ndarray | None = None) -> dict:
         extra = {}
         if self.target:
             extra[TARGET_KEY] = target_row(obs["objects"])
         if self.visited:
             extra[VISITED_KEY] = self.visits.features(poses, slots)
+        if self.auxiliary:
+            extra[AUXILIARY_KEY] = auxiliary_labels(self.tables, poses, rows)
         return {**obs, **extra}
 
     def reset(self) -> dict:
@@ -109,7 +129,7 @@ class VecAgentInputs(VecEnvWrapper):
         if self.visited:
             self.visits.restart(np.arange(self.num_envs))
             self.visits.visit(self.venv.poses)
-        return self._with(obs, self.venv.poses)
+        return self._with(obs, self.venv.poses, self.venv.target_rows)
 
     def step_async(self, actions: np.ndarray) -> None:
         self.venv.step_async(actions)
@@ -117,19 +137,19 @@ class VecAgentInputs(VecEnvWrapper):
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
         ended = np.flatnonzero(dones)
-        if self.visited:
-            # the ended slots' last poses were reached by this step; count them before their histories go
-            last = self.venv.poses.copy()
-            for i in ended.tolist():
-                last[i] = self.tables.image_index(self.tables.scan_index(infos[i]["scan"]), infos[i]["image"])
+        # the ended slots have moved on to new episodes: their last poses and targets are in their infos
+        last, rows = self.venv.poses.copy(), self.venv.target_rows.copy()
+        for i in ended.tolist():
+            last[i] = self.tables.image_index(self.tables.scan_index(infos[i]["scan"]), infos[i]["image"])
+            rows[i] = INSTANCE_IDS[infos[i]["target"]] - 1
+        if self.visited:  # this step's poses count, the ended slots' last ones before their histories go
             self.visits.visit(last)
         for i in ended.tolist():
-            final = infos[i]["terminal_observation"]
-            one = {k: v[None] for k, v in final.items()}
-            added = self._with(one, last[[i]] if self.visited else None, np.array([i]))
+            one = {k: v[None] for k, v in infos[i]["terminal_observation"].items()}
+            added = self._with(one, last[[i]], rows[[i]], np.array([i]))
             infos[i] = {**infos[i], "terminal_observation": {k: v[0] for k, v in added.items()}}
         if self.visited and ended.size:
             self.visits.restart(ended)
             self.visits.counts[ended, self.venv.poses[ended]] = 1  # the new episodes' start poses
         self.reset_infos = self.venv.reset_infos
-        return self._with(obs, self.venv.poses), rewards, dones, infos
+        return self._with(obs, self.venv.poses, self.venv.target_rows), rewards, dones, infos

@@ -205,6 +205,13 @@ class SearchVecEnv(VecEnv):
         view.flags.writeable = False
         return view
 
+    @property
+    def target_rows(self) -> np.ndarray:
+        """Int64 [n_envs]: each slot's target, as its row of the ``objects`` matrix (read-only view)."""
+        view = self._row.view()
+        view.flags.writeable = False
+        return view
+
     def action_masks(self) -> np.ndarray:
         """Bool [n_envs, 7]: the actions whose move exists in each slot's current pose."""
         return self.tables.legal.reshape(-1, NUM_ACTIONS)[self._image]

@@ -10,7 +10,7 @@ import numpy as np
 
 from avos import AvosError
 from avos.env import EnvConfig, SearchTables, Task
-from avos.env.inputs import TARGET_KEY, VISITED_KEY, VisitCounts, target_row
+from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VisitCounts, target_row
 from avos.env.rules import DECLARE, NUM_ACTIONS
 
 
@@ -81,6 +81,9 @@ class DrqnPolicy:
         self._one_hot = one_hot
         self._target = TARGET_KEY in space.spaces
         self._visits = VisitCounts(tables.next_pose, 1) if VISITED_KEY in space.spaces else None
+        self._auxiliary = (
+            np.zeros((1, *space[AUXILIARY_KEY].shape), np.float32) if AUXILIARY_KEY in space.spaces else None
+        )
         self.reset({}, np.random.default_rng())
 
     def reset(self, info: dict, rng: np.random.Generator) -> None:
@@ -111,6 +114,8 @@ class DrqnPolicy:
         if self._visits is not None:
             self._visits.visit(np.array([pose]))
             batch[VISITED_KEY] = self._visits.features(np.array([pose]))
+        if self._auxiliary is not None:  # training labels: never read by the network, zeros here
+            batch[AUXILIARY_KEY] = self._auxiliary
         self._pose = pose
         action, self._state = self.model.predict(
             batch, self._state, episode_start=np.array([self._start]), deterministic=True

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from avos.env import Task
 from avos.evaluation.metrics import INTERVALS, grouped
+from avos.evaluation.names import expand_seeds
 from avos.evaluation.runner import (
     EpisodeRun,
     check_tasks,
@@ -61,6 +62,7 @@ def evaluate_search(
     batched
         Let the trained agent play many episodes at once (the same episodes as one by one, faster).
     """
+    methods = expand_seeds(methods)
     tables = check_tasks(store, tasks, where)
     run = EpisodeRun(
         tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,

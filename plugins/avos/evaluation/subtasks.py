@@ -24,7 +24,7 @@ from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
 from avos.evaluation.metrics import wilson_interval
-from avos.evaluation.names import is_agent, method_label
+from avos.evaluation.names import expand_seeds, is_agent, method_label
 from avos.evaluation.runner import (
     CONFIDENCE_COLUMNS,
     CONFIDENCE_STEPS,
@@ -209,6 +209,7 @@ def evaluate_subtask(
     """
     if kind not in KINDS:
         raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
+    methods = expand_seeds(methods)
     tables = check_tasks(store, tasks, where)
     if scenario is not None:
         groups = scan_groups(tables.store_info)

@@ -20,6 +20,7 @@ from avos.evaluation.subtasks import plot_approaching, plot_exploration
 from avos.fileio import write_bytes_atomic, write_text_atomic
 from avos.report.episodes import EpisodeChoice, choose_episode, png_bytes, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
+from avos.report.seeds import seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
 from avos.report.topdown import legend_image
 from avos.report.verdict import verdicts
@@ -33,8 +34,8 @@ INTRO = (
 
 
 VERDICT_INTRO = (
-    "For each table, the agent's success rate minus the best baseline's in each cell, with its 95% interval; the "
-    "agent is better (worse) where the whole interval lies above (below) zero."
+    "For each table, the agent's success rate minus each baseline's in each cell (the best baseline first), with its "
+    "95% interval; the agent is better (worse) where the whole interval lies above (below) zero."
 )
 
 EPISODES_INTRO = (
@@ -187,6 +188,9 @@ def report_blocks(outputs, out: Path, episodes, on_progress, world: Sequence[Pat
     if tables:
         blocks.append(Block("h2", "Tables"))
         blocks += [Block("table", t) for t in tables]
+        seeds = seeds_table(tables)
+        if seeds is not None:
+            blocks.append(Block("table", seeds))
     figures = []
     if any(o.protocol == "exploration" for o in outputs):
         path = out / "fig4_exploration.png"

@@ -95,7 +95,7 @@ def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
     rows = _first_repeats(lead)
     if not rows:
         raise AvosError(f"{lead.csv}: no episodes; rerun `avos eval`.")
-    first = next((m for m in lead.methods if is_agent(m)), next(iter(lead.methods)))
+    first = next((m for m in method_order(lead.methods) if is_agent(m)), next(iter(lead.methods)))
 
     def success(r: dict) -> bool:
         return r["success"] == "True"

@@ -129,8 +129,8 @@ def _rows(results: Sequence[Results]) -> list[tuple[str, dict[str, str]]]:
     names = _methods(results)
     ours = [m for m in names if is_agent(m)]
     rows = []
-    if all(sum(is_agent(m) for m in r.methods) <= 1 for r in results):
-        picks = {r.proposals: m for r in results for m in r.methods if is_agent(m)}
+    if all(sum(m in ours for m in r.methods) <= 1 for r in results):
+        picks = {r.proposals: m for r in results for m in r.methods if m in ours}
         rows += [("Ours", picks)] if picks else []
     else:
         rows += [(method_label(m, ours), {r.proposals: m for r in results if m in r.methods}) for m in ours]

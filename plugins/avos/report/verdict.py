@@ -1,7 +1,8 @@
-"""The report's opening lines: for each table, the agent against the best baseline in each of its cells.
+"""The report's opening lines: for each table, the agent against every baseline in each of its cells.
 
 A cell is one column of success rates the table compares (a :class:`~avos.report.tables.Contest`). The verdict
-gives the difference "ours − best baseline" with a 95% interval: a paired bootstrap over the tasks when both
+gives the difference "ours − baseline" with a 95% interval, for the best baseline of the cell first and then for
+each other one: a paired bootstrap over the tasks when both
 methods ran the same tasks and the per-episode CSVs say which (their ``task`` column); otherwise Newcombe's
 interval for a difference of two independent rates, from the two rates' Wilson intervals. The agent is better
 (or worse) in a cell when the whole interval lies above (below) zero.
@@ -37,6 +38,7 @@ class Difference:
     baseline_rate: float
     interval: tuple[float, float] | None
     method: str  # how the interval was computed
+    best: bool = True  # the baseline is the cell's best
 
     @property
     def difference(self) -> float:
@@ -132,7 +134,8 @@ def succeeded(row: dict, protocol: str, budget: int) -> bool:
 
 
 def compare(contest: Contest, data: EpisodeData) -> list[Difference]:
-    """Each agent of the contest against its best baseline (the first in the paper's order when tied)."""
+    """Each agent of the contest against each baseline: the best one first (the first in the paper's order when
+    tied), then the others in the paper's order."""
     baselines = {m: r for m, r in contest.rates.items() if not is_agent(m)}
     if not baselines:
         return []
@@ -142,16 +145,18 @@ def compare(contest: Contest, data: EpisodeData) -> list[Difference]:
     for agent, (rate, ci) in contest.rates.items():
         if not is_agent(agent):
             continue
-        base_rate, base_ci = baselines[best]
-        mine, theirs = data.per_task(contest, agent), data.per_task(contest, best)
-        if mine and theirs and mine.keys() == theirs.keys():
-            tasks = sorted(mine)
-            interval = paired_bootstrap(np.array([mine[t] for t in tasks]), np.array([theirs[t] for t in tasks]))
-            method = PAIRED.format(n=len(tasks))
-        else:
-            interval, method = newcombe_interval(rate, ci, base_rate, base_ci), UNPAIRED
-        out.append(Difference(contest.label, method_label(agent, names), method_label(best, names), rate,
-                              base_rate, interval, method))  # fmt: skip
+        mine = data.per_task(contest, agent)
+        for baseline in [best, *(m for m in baselines if m != best)]:
+            base_rate, base_ci = baselines[baseline]
+            theirs = data.per_task(contest, baseline)
+            if mine and theirs and mine.keys() == theirs.keys():
+                tasks = sorted(mine)
+                interval = paired_bootstrap(np.array([mine[t] for t in tasks]), np.array([theirs[t] for t in tasks]))
+                method = PAIRED.format(n=len(tasks))
+            else:
+                interval, method = newcombe_interval(rate, ci, base_rate, base_ci), UNPAIRED
+            out.append(Difference(contest.label, method_label(agent, names), method_label(baseline, names), rate,
+                                  base_rate, interval, method, best=baseline == best))  # fmt: skip
     return out
 
 
@@ -167,15 +172,19 @@ def describe(d: Difference) -> str:
 
 
 def table_verdict(table: Table, data: EpisodeData) -> tuple[str, str, list[str]] | None:
-    """The verdict of one table: its name, a summary sentence and one line per cell; None when it compares no
-    agent with a baseline."""
+    """The verdict of one table: its name, a summary sentence and one line per cell and baseline; None when it
+    compares no agent with a baseline."""
     differences = [d for c in table.contests for d in compare(c, data)]
     if not differences:
         return None
-    counts = {o: sum(d.outcome == o for d in differences) for o in ("better", "worse", "no clear difference")}
-    cells = f"{len(differences)} cell" + ("s" if len(differences) != 1 else "")
+    against_best = [d for d in differences if d.best]
+    counts = {o: sum(d.outcome == o for d in against_best) for o in ("better", "worse", "no clear difference")}
+    cells = f"{len(against_best)} cell" + ("s" if len(against_best) != 1 else "")
+    every = sum(all(e.outcome == "better" for e in differences if e.label == d.label and e.ours == d.ours)
+                for d in against_best)  # fmt: skip
     summary = (f"of {cells} (success rates), the agent is better than the best baseline in {counts['better']}, "
-               f"worse in {counts['worse']}, not clearly different in {counts['no clear difference']}.")  # fmt: skip
+               f"worse in {counts['worse']}, not clearly different in {counts['no clear difference']}; better "
+               f"than every baseline in {every}.")  # fmt: skip
     return table.name or table.title, summary, [describe(d) for d in differences]
 
 

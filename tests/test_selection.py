@@ -1,0 +1,58 @@
+"""Choosing by validation alone: the validation tasks lie on training scans only, and `avos choose` picks the same
+run whatever the test results say."""
+
+import json
+
+import pytest
+import torch
+from avos import AvosError
+from avos.env import SearchVecEnv, Task, load_tables
+from avos.evaluation.search import evaluate_search
+from avos.selection import choose_run
+from avos.training import train, validation_tasks
+from typer.testing import CliRunner
+
+from avos_cli.main import app
+from tests.test_training import TINY, store  # noqa: F401  (the training store fixture: train and test scans)
+
+torch.set_num_threads(1)
+
+
+def test_validation_tasks_lie_on_training_scans_only(store):  # noqa: F811
+    info = json.loads((store / "store.json").read_text())
+    tables = SearchVecEnv(store, 1, split="train").tables
+    tasks = validation_tasks(tables, 200, seed=0)
+    assert {t.scan for t in tasks} <= set(info["splits"]["train"])
+    assert not {t.scan for t in tasks} & set(info["splits"]["test_arrangement"])
+    assert validation_tasks(tables, 200, seed=0) == tasks  # fixed by the seed: the same for every run
+
+
+def test_the_choice_reads_validation_only(store, tmp_path):  # noqa: F811
+    runs = [tmp_path / "a", tmp_path / "b"]
+    for run, lr in zip(runs, ("1e-3", "1e-5"), strict=True):
+        train("configs/ci.yaml", store, run, [*TINY, f"drqn.learning_rate={lr}"], seeds=2)
+    means = [sum(r["training_task_success"] for r in json.loads((run / "summary.json").read_text())["seeds"]) / 2
+             for run in runs]  # fmt: skip
+    best, results = choose_run(runs)
+    assert best.run == runs[means.index(max(means))] and [r.mean for r in results] == pytest.approx(means)
+    # test results beside the runs, then swapped for garbage that favours the other run: the same choice
+    tables = load_tables(store)
+    scan = next(iter(json.loads((store / "store.json").read_text())["splits"]["test_arrangement"]))
+    tasks = [Task(scan, "red_cup", name) for name in tables.image_names[tables.scan_index(scan)][:4]]
+    for run in runs:
+        evaluate_search(store, tasks, [f"ours:{run}"], run / "test_eval", budget=5)
+    loser = next(r for r in runs if r != best.run)
+    (loser / "test_eval" / "summary.json").write_text(json.dumps({"methods": {"ours": {"success_rate": 1.0}}}))
+    (best.run / "test_eval" / "summary.json").write_text(json.dumps({"methods": {"ours": {"success_rate": 0.0}}}))
+    assert choose_run(runs)[0].run == best.run
+    result = CliRunner().invoke(app, ["choose", *map(str, runs)])
+    assert result.exit_code == 0 and f"Chosen: {best.run}" in result.output.replace("\n", "")
+
+
+def test_runs_validated_on_other_tasks_are_not_compared(store, tmp_path):  # noqa: F811
+    train("configs/ci.yaml", store, tmp_path / "a", TINY)
+    train("configs/ci.yaml", store, tmp_path / "b", [*TINY, "train.seed=5"])
+    with pytest.raises(AvosError, match="validated on different tasks"):
+        choose_run([tmp_path / "a", tmp_path / "b"])
+    with pytest.raises(AvosError, match="no summary"):
+        choose_run([tmp_path])
