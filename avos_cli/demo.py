@@ -38,8 +38,10 @@ class Profile:
 
 
 PROFILES = {
-    "full": Profile("small", (), "quick.yaml", 100_000, (), 10, 10, 3),
-    # PQN: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand steps
+    # PQN (configs/pqn.yaml, the config the paper-world comparison keeps): about 5 minutes an agent on one core
+    "full": Profile("small", (), "pqn.yaml", 2_000_000, (), 10, 10, 3),
+    # PQN again: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand
+    # steps
     "fast": Profile(
         "tiny",
         ("--samples", "4000", "--epochs", "3", "--eval-images", "20"),
