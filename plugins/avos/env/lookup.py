@@ -15,6 +15,7 @@ Tables built in memory (no store folder) number the env's own :class:`~avos.env.
 
 from __future__ import annotations
 
+import fcntl
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,12 +101,12 @@ def lookup_tables(tables: SearchTables) -> LookupTables:
     store = Path(tables.store_path).resolve()  # absolute paths: a saved model finds them from any folder
     layout = _store_layout(store)
     paths = {key: store / LOOKUP_DIR / name for key, name in TABLE_FILES.items()}
-    if _recorded_layout(store) != layout:
-        try:
+    # one process at a time checks and (re)writes: the rewrite replaces the folder, which another process must not
+    # read half-way (two seeds starting at once on a new store did: crops.npy was briefly missing)
+    with open(store / f".{LOOKUP_DIR}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if _recorded_layout(store) != layout:
             _write_tables(store, layout)
-        except OSError:
-            if _recorded_layout(store) != layout:  # else another process wrote the same tables first
-                raise
     order = list(layout)  # the store's scans, in name order
     loaded = [order.index(scan) for scan in tables.scans]
     view_counts = np.array([layout[scan]["view"] for scan in order], dtype=np.int64)
