@@ -378,3 +378,5 @@ def test_the_seeds_table_gives_every_seed_and_their_mean(tmp_path):
     # the seeds stay out of Table I and the verdict: the kept agent is "Ours"
     table_one = text[text.index("**Table I.") : text.index("**Table II") if "**Table II" in text else None]
     assert "seed_" not in table_one and "seed_" not in "\n".join(verdict_lines(text))
+    inputs = next(line for line in text.splitlines() if line.startswith("| search |"))
+    assert "Ours (seed 0), Ours (seed 1), Ours (seed 2)" in inputs and inputs.rstrip(" |").endswith("runs/gt")
