@@ -214,8 +214,7 @@ def greedy_policy(model: BaseAlgorithm) -> Callable[[dict, np.ndarray], np.ndarr
 def greedy_episodes(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig, confidence_steps: int = 0):
     """One greedy episode of ``model`` per task, all stepped together (one batched forward a step); the records
     of :func:`avos.env.play.play_tasks`."""
-    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, step_info=True,
-                       observation=observation_mode(model))  # fmt: skip
+    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, observation=observation_mode(model))
     env = agent_view(env, model.observation_space.spaces)
     return play_tasks(env, greedy_policy(model), confidence_steps)
 

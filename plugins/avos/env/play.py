@@ -14,7 +14,7 @@ from collections.abc import Callable
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from avos.dataset.instances import INSTANCE_IDS
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES
 
 # (observations, episode starts) -> one action per slot
 BatchPolicy = Callable[[dict, np.ndarray], np.ndarray]
@@ -26,8 +26,8 @@ def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list
     Parameters
     ----------
     venv
-        A :class:`~avos.env.SearchVecEnv` made with ``tasks`` (one per slot: ``n_envs == len(tasks)``) and
-        ``step_info=True``, or a VecEnv wrapper of one (e.g. ``VecPreviousAction``).
+        A :class:`~avos.env.SearchVecEnv` made with ``tasks`` (one per slot: ``n_envs == len(tasks)``), or a VecEnv
+        wrapper of one (e.g. ``VecPreviousAction``).
     policy
         Called once a step with the batch of observations and the episode-start flags; returns the actions.
     confidence_steps
@@ -42,8 +42,8 @@ def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list
     """
     base = venv.unwrapped
     tasks = base.tasks
-    if tasks is None or len(tasks) != venv.num_envs or not base.step_info:
-        raise ValueError("play_tasks needs a SearchVecEnv with one task per slot and step_info=True.")
+    if tasks is None or len(tasks) != venv.num_envs:
+        raise ValueError("play_tasks needs a SearchVecEnv with one task per slot.")
     n = venv.num_envs
     rows = np.array([INSTANCE_IDS[t.target] - 1 for t in tasks])
     slots = np.arange(n)
@@ -63,9 +63,12 @@ def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list
         live = np.flatnonzero(running)
         steps[live] += 1
         reward[live] += rewards[live].astype(np.float64)
+        # a slot still in its episode is where the env says; an ended one's last pose is in its final info
+        in_view = base.tables.in_view[base.poses * NUM_INSTANCES + rows]
         for i in live.tolist():
             t = int(steps[i])
-            if first_in_view[i] < 0 and infos[i]["target_in_view"]:
+            seen = infos[i]["target_in_view"] if dones[i] else in_view[i]
+            if first_in_view[i] < 0 and seen:
                 first_in_view[i] = t
             if t <= confidence_steps:  # an ended slot's own last observation is its terminal one
                 objects = infos[i]["terminal_observation"]["objects"] if dones[i] else obs["objects"][i]
