@@ -20,7 +20,7 @@ def train_aic_command(
 ) -> None:
     """Train AIC, the approach-only policy (reward: the rise of the target's confidence), on a store's split."""
     from avos.baselines.aic import save_aic, train_aic
-    from avos.env.search_env import split_scans
+    from avos.env.tables import split_scans
     from avos.store import open_store
 
     console.print(f"AIC weights: [bold]{out}[/]")

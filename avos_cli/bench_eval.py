@@ -31,7 +31,7 @@ def bench_eval(
     from avos.env.bench import machine
     from avos.evaluation import read_tasks
     from avos.evaluation.bench import MethodProfile, profile_eval
-    from avos.evaluation.runner import MethodFactory
+    from avos.evaluation.methods import MethodFactory
 
     names = [m.strip() for m in methods.split(",") if m.strip()]
     if not names:

@@ -11,9 +11,10 @@ from avos.config import load_config
 from avos.dataset import open_world
 from avos.dataset.instances import TEST_OBJECTS
 from avos.evaluation import make_tasks, read_tasks, write_tasks
-from avos.evaluation.runner import MethodFactory
+from avos.evaluation.methods import MethodFactory
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.subtasks import KINDS, evaluate_subtask
+from avos.evaluation.summary import Rate
 
 from avos_cli.console import console, number_table, progress
 
@@ -77,19 +78,20 @@ def eval_command(
         factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)),
     )  # fmt: skip
     columns = ("method", "group", "episodes", "success", "95% CI", "length", "SPL")
-    table = number_table(f"search, {summary['proposals']} proposals", columns)
-    for name, result in summary["methods"].items():
+    table = number_table(f"search, {summary.proposals} proposals", columns)
+    for name, result in summary.methods.items():
         groups = [("all", result["all"])]
         for scenario, s in result["by"].items():
             groups.append((scenario.removeprefix("test_"), s["all"]))
             if len(s["by"]) > 1:  # a scenario of one difficulty would repeat its row
                 groups += [(f"  {difficulty}", r["all"]) for difficulty, r in s["by"].items()]
         for group, r in groups:
-            lo, hi = r["success_rate_ci"]
-            table.add_row(name, group, str(r["episodes"]), _num(r["success_rate"]), f"{_num(lo)}–{_num(hi)}",
+            rate = Rate.from_json(r)
+            lo, hi = rate.success_rate_ci
+            table.add_row(name, group, str(rate.episodes), _num(rate.success_rate), f"{_num(lo)}–{_num(hi)}",
                           _num(r["mean_success_length"], 1), _num(r["spl"]))  # fmt: skip
     console.print(table)
-    console.print(f"Intervals {summary['intervals']}; none for fewer than 2 episodes.")
+    console.print(f"Intervals {summary.intervals}; none for fewer than 2 episodes.")
     console.print(f"Wrote {out / 'episodes.csv'} and {out / 'summary.json'}")
 
 
@@ -116,18 +118,17 @@ def eval_subtasks_command(
         seed=seed, repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
         factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), scenario=scenario,
     )  # fmt: skip
-    table = number_table(
-        f"{kind}, {summary['proposals']} proposals", ("method", "group", "episodes", "value", "95% CI")
-    )
-    for name, result in summary["methods"].items():
+    table = number_table(f"{kind}, {summary.proposals} proposals", ("method", "group", "episodes", "value", "95% CI"))
+    for name, result in summary.methods.items():
         for group, r in result.items():
             if kind == "approaching":
                 if isinstance(r, dict) and r["mean_confidence"] is not None:
                     curve = r["mean_confidence"]
                     table.add_row(name, group, str(r["episodes"]), f"{curve[0]:.3f} → {curve[-1]:.3f}", "")
                 continue
-            lo, hi = r["ci"]
-            table.add_row(name, group, str(r["episodes"]), _num(r["success_rate"]), f"{_num(lo)}–{_num(hi)}")
+            rate = Rate.from_json(r)
+            lo, hi = rate.success_rate_ci
+            table.add_row(name, group, str(rate.episodes), _num(rate.success_rate), f"{_num(lo)}–{_num(hi)}")
     console.print(table)
     console.print(f"Wrote {out}/episodes.csv, summary.json" + ("" if kind == "termination" else " and a PNG plot"))
 

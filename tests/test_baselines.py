@@ -9,7 +9,7 @@ from avos.baselines import POLICIES, PolicyContext, make_policy
 from avos.baselines.aic import CELLS, load_aic, save_aic, train_aic
 from avos.baselines.bench import oracle_arrays, write_oracle_store
 from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES, NUM_INSTANCES
-from avos.env import SearchEnv, Task
+from avos.env import SearchEnv, Task, load_tables
 from avos.store import open_store, write_scan_features, write_store_info
 from typer.testing import CliRunner
 
@@ -27,7 +27,7 @@ def context(store_dir, tiny_world):
 
 @pytest.fixture(scope="module")
 def env(store_dir):
-    return SearchEnv(store_dir, split="train")
+    return SearchEnv(load_tables(store_dir), split="train")
 
 
 def first_task(world, split="train", in_view=True):
@@ -194,7 +194,7 @@ def test_aic_learns_to_approach_and_declares_above_0_5(tiny_world, tmp_path):
         for k in np.random.default_rng(0).choice(len(images), size=min(25, len(images)), replace=False):
             tasks.append(Task(name, INSTANCE_NAMES[rows[k]], scan.image_names[images[k]]))
             before.append(conf[images[k], rows[k]])
-    env = SearchEnv(store.path, tasks=tasks)
+    env = SearchEnv(load_tables(store.path), tasks=tasks)
     before = float(np.mean(before))
     after_aic = confidence_after_10(make_policy("aic", context, aic_threshold=1.0), env, tasks)
     after_random = confidence_after_10(make_policy("random-threshold", context, threshold=1.0), env, tasks)

@@ -12,7 +12,7 @@ from avos.baselines.bayesian import voxel_weights
 from avos.baselines.bench import compare_planners, oracle_arrays, random_tasks, write_oracle_store
 from avos.baselines.voxels import VoxelMap, cast_masses
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, group_of
-from avos.env import SearchEnv, Task
+from avos.env import SearchEnv, Task, load_tables
 from avos.store import open_store, write_scan_features
 from typer.testing import CliRunner
 
@@ -50,7 +50,7 @@ def context(store_dir, tiny_world):
 
 def episode(context, task, seed=0):
     """Actions and the last step's (terminated, info) of one planner episode."""
-    env = SearchEnv(context.store.path, tasks=[task])
+    env = SearchEnv(load_tables(context.store.path), tasks=[task])
     policy = make_policy("bayesian", context)
     obs, info = env.reset()
     policy.reset(info, np.random.default_rng(seed))
@@ -140,7 +140,7 @@ def test_the_step_updates_keep_the_whole_grid_state(context, tiny_world):
     equal those recomputed over the whole grid."""
     scan = tiny_world.scan(tiny_world.split("test_arrangement")[0])
     task = Task(scan.name, INSTANCE_NAMES[scan.present_ids[0] - 1], scan.image_names[3])
-    env, policy = SearchEnv(context.store.path, tasks=[task]), make_policy("bayesian", context)
+    env, policy = SearchEnv(load_tables(context.store.path), tasks=[task]), make_policy("bayesian", context)
     obs, info = env.reset()
     policy.reset(info, np.random.default_rng(0))
     for _ in range(30):

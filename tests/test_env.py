@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES
-from avos.env import ENV_ID, EnvConfig, Rewards, SearchEnv, Task
+from avos.env import ENV_ID, EnvConfig, Rewards, SearchEnv, Task, load_tables
 from avos.env.rules import reward_for, reward_table
 from avos.store import write_scan_features, write_store_info
 from gymnasium.utils.env_checker import check_env as gym_check_env
@@ -97,7 +97,7 @@ def run(env, start, actions, target=TARGET):
 
 
 def test_enter_stay_illegal_leave_and_correct_declaration(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     # 0 -fwd-> 2 (enter) -fwd-> 4 (stay) -fwd-> blocked (illegal while declarable) -rot-> 5 (leave) -rot-> 4
     rewards, terminated, truncated, info = run(env, 0, [1, 1, 1, 6, 5, 0])
     assert rewards == [10, 0, -5, -10, 10, 50]
@@ -107,7 +107,7 @@ def test_enter_stay_illegal_leave_and_correct_declaration(store):
 
 
 def test_plain_move_illegal_move_and_wrong_declaration(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     rewards, terminated, truncated, info = run(env, 1, [5, 3, 4, 2, 0])  # rotate, left, right, backward, declare
     assert rewards == [-2, -5, -5, -5, -50]
     assert terminated and not truncated and info["is_success"] is False
@@ -115,12 +115,12 @@ def test_plain_move_illegal_move_and_wrong_declaration(store):
 
 
 def test_declaring_where_the_target_is_only_in_view_is_wrong(store):
-    rewards, terminated, _, info = run(SearchEnv(store), 5, [0])
+    rewards, terminated, _, info = run(SearchEnv(load_tables(store)), 5, [0])
     assert rewards == [-50] and terminated and info["target_in_view"] and not info["is_success"]
 
 
 def test_truncation_at_the_budget(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     env.reset(options={"task": Task(SCAN, TARGET, NAMES[0])})
     for step in range(1, 126):
         _, reward, terminated, truncated, info = env.step(6)  # rotate in place between images 0 and 1
@@ -134,7 +134,7 @@ def test_truncation_at_the_budget(store):
 
 def test_budget_and_rewards_come_from_the_config(store):
     config = EnvConfig(budget=2, rewards=Rewards(step=-1.0, enter=3.0))
-    rewards, terminated, truncated, _ = run(SearchEnv(store, config=config), 1, [5, 1])
+    rewards, terminated, truncated, _ = run(SearchEnv(load_tables(store), config=config), 1, [5, 1])
     assert rewards == [-1, 3] and truncated and not terminated
 
 
@@ -148,7 +148,7 @@ def test_reward_table_matches_the_rules():
 
 
 def test_observation_and_info(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     obs, info = env.reset(options={"task": Task(SCAN, TARGET, NAMES[2])})
     assert obs["objects"].dtype == np.float32 and obs["objects"].shape == (NUM_INSTANCES, 5)
     assert obs["objects"][:, 0].tolist() == [1.0 if r == ROW else 0.0 for r in range(NUM_INSTANCES)]
@@ -175,7 +175,7 @@ def test_observation_and_info(store):
 
 @pytest.mark.parametrize(("start", "expected"), [(0, 2), (1, 3), (2, 1), (3, 2), (5, 2)])
 def test_shortest_path_counts_moves_and_the_declaration(store, start, expected):
-    _, info = SearchEnv(store).reset(options={"task": Task(SCAN, TARGET, NAMES[start])})
+    _, info = SearchEnv(load_tables(store)).reset(options={"task": Task(SCAN, TARGET, NAMES[start])})
     assert info["shortest_path"] == expected
 
 
@@ -183,12 +183,12 @@ def test_shortest_path_is_minus_one_without_a_declarable_pose(tmp_path):
     root = tmp_path / "s"
     write_scan_features(root / SCAN, SCAN, NAMES, scan_arrays(declarable_images=()), {"proposals": "gt"})
     write_store_info(root, {"proposals": "gt", "splits": {"train": {SCAN: ""}}})
-    _, info = SearchEnv(root).reset(seed=0)
+    _, info = SearchEnv(load_tables(root)).reset(seed=0)
     assert info["shortest_path"] == -1
 
 
 def test_the_visibility_flag_does_not_leak_from_the_previous_episode(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     run(env, 0, [1, 1])  # ends the steps in a declarable pose, episode not finished
     rewards, *_ = run(env, 0, [1])  # a fresh start outside: entering must pay +10 again
     assert rewards == [10]
@@ -197,7 +197,7 @@ def test_the_visibility_flag_does_not_leak_from_the_previous_episode(store):
 
 
 def test_training_draws_use_the_split_and_training_objects_present(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     seen = set()
     for seed in range(40):
         _, info = env.reset(seed=seed)
@@ -216,7 +216,7 @@ def test_task_list_runs_in_order_and_restarts_on_seed(store):
         Task(OTHER, TARGET, "000210000030101"),
         Task(SCAN, TARGET, NAMES[5]),
     ]
-    env = SearchEnv(store, tasks=tasks)
+    env = SearchEnv(load_tables(store), tasks=tasks)
     images = [env.reset()[1]["image"] for _ in range(4)]
     assert images == [NAMES[0], "000210000030101.jpg", NAMES[5], NAMES[0]]
     assert env.reset(seed=1)[1]["image"] == NAMES[0]
@@ -226,13 +226,13 @@ def test_task_list_runs_in_order_and_restarts_on_seed(store):
 def test_gymnasium_and_sb3_checkers_pass(store):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # SB3 only suggests flattening the 33 × 5 matrix
-        gym_check_env(SearchEnv(store))
-        gym_check_env(gymnasium.make(ENV_ID, store=store, render_mode="rgb_array").unwrapped)
-        sb3_check_env(SearchEnv(store))
+        gym_check_env(SearchEnv(load_tables(store)))
+        gym_check_env(gymnasium.make(ENV_ID, tables=load_tables(store), render_mode="rgb_array").unwrapped)
+        sb3_check_env(SearchEnv(load_tables(store)))
 
 
 def test_float16_embeddings_pass_the_checkers(store):
-    env = SearchEnv(store, config=EnvConfig(embedding_dtype="float16"))
+    env = SearchEnv(load_tables(store), config=EnvConfig(embedding_dtype="float16"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gym_check_env(env)
@@ -241,32 +241,32 @@ def test_float16_embeddings_pass_the_checkers(store):
 
 
 def test_registered_id_makes_the_env(store):
-    env = gymnasium.make(ENV_ID, store=store, split="train")
+    env = gymnasium.make(ENV_ID, tables=load_tables(store), split="train")
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs) and info["scan"] == SCAN
 
 
 def test_render_without_world_draws_a_plain_panel(store):
-    env = SearchEnv(store, render_mode="rgb_array")
+    env = SearchEnv(load_tables(store), render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     env.step(1)
     assert not np.array_equal(env.render(), frame)  # the pose moved on the map
     with pytest.warns(UserWarning, match="render_mode"):
-        assert SearchEnv(store).render() is None
+        assert SearchEnv(load_tables(store)).render() is None
 
 
 @pytest.mark.parametrize("action", [-1, 7, 2.5, "1", np.array([1, 2])])
 def test_actions_outside_the_space_are_refused(store, action):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(action)
 
 
 def test_integer_like_actions_are_accepted(store):
-    env = SearchEnv(store)
+    env = SearchEnv(load_tables(store))
     env.reset(options={"task": Task(SCAN, TARGET, NAMES[0])})
     for action in (np.int64(1), np.array(1), np.array([1])):
         env.step(action)
@@ -274,24 +274,24 @@ def test_integer_like_actions_are_accepted(store):
 
 def test_store_built_with_other_proposals_is_refused(store):
     with pytest.raises(AvosError, match="proposals='gt'.*expects 'rpn'"):
-        SearchEnv(store, config=EnvConfig(proposals="rpn"))
+        SearchEnv(load_tables(store), config=EnvConfig(proposals="rpn"))
     with pytest.raises(AvosError, match="embedding_model"):
-        SearchEnv(store, config=EnvConfig(embedding_model="inception_v3"))
-    SearchEnv(store, config=EnvConfig(proposals="gt", embedding_model="test"))
+        SearchEnv(load_tables(store), config=EnvConfig(embedding_model="inception_v3"))
+    SearchEnv(load_tables(store), config=EnvConfig(proposals="gt", embedding_model="test"))
 
 
 def test_scan_manifest_that_disagrees_with_the_store_is_refused(tmp_path):
     root = make_store(tmp_path / "s", scan_settings={"proposals": "rpn"})
     with pytest.raises(AvosError, match="manifest.json.*proposals"):
-        SearchEnv(root)
+        SearchEnv(load_tables(root))
 
 
 def test_missing_scan_and_unknown_split_are_refused(store):
     with pytest.raises(AvosError, match="no split 'val'"):
-        SearchEnv(store, split="val")
+        SearchEnv(load_tables(store), split="val")
     write_store_info(store, {"proposals": "gt", "splits": {"train": {SCAN: "", "Home_009_1": ""}}})
     with pytest.raises(AvosError, match="Home_009_1"):
-        SearchEnv(store)
+        SearchEnv(load_tables(store))
 
 
 @pytest.mark.parametrize(
@@ -304,24 +304,24 @@ def test_missing_scan_and_unknown_split_are_refused(store):
 )
 def test_bad_tasks_are_refused_naming_them(store, task, message):
     with pytest.raises(AvosError, match=message):
-        SearchEnv(store, tasks=[task])
+        SearchEnv(load_tables(store, [task.scan]), tasks=[task])
 
 
 def test_a_scan_built_with_another_embedding_model_is_refused(tmp_path):
     root = make_store(tmp_path / "s")
     write_scan_features(root / SCAN, SCAN, NAMES, scan_arrays(), {"proposals": "gt", "embedding_model": "other"})
-    SearchEnv(root)  # nothing expected: any model
+    SearchEnv(load_tables(root))  # nothing expected: any model
     with pytest.raises(AvosError, match=f"{SCAN}/manifest.json.*embedding_model='other', not 'test'"):
-        SearchEnv(root, config=EnvConfig(embedding_model="test"))
+        load_tables(root, config=EnvConfig(embedding_model="test"))
 
 
 def test_embedding_model_is_also_found_in_store_json_settings(tmp_path):
     root = make_store(tmp_path / "s")
     info = {"proposals": "gt", "settings": {"embedding_model": "test"}, "splits": {"train": {SCAN: ""}}}
     write_store_info(root, info)
-    SearchEnv(root, config=EnvConfig(embedding_model="test"))
+    SearchEnv(load_tables(root), config=EnvConfig(embedding_model="test"))
     with pytest.raises(AvosError, match="store.json.*embedding_model='test'"):
-        SearchEnv(root, config=EnvConfig(embedding_model="other"))
+        SearchEnv(load_tables(root), config=EnvConfig(embedding_model="other"))
 
 
 def test_pointers_outside_the_scan_are_refused(tmp_path):
@@ -332,4 +332,4 @@ def test_pointers_outside_the_scan_are_refused(tmp_path):
         write_scan_features(root / SCAN, SCAN, NAMES, arrays, {"proposals": "gt"})
         write_store_info(root, {"proposals": "gt", "splits": {"train": {SCAN: ""}}})
         with pytest.raises(AvosError, match=f"{name}.npy points"):
-            SearchEnv(root)
+            SearchEnv(load_tables(root))

@@ -52,7 +52,8 @@ def run_both(make, steps=150, seed=0, dtype="float32"):
 @pytest.mark.parametrize("dtype", ["float32", "float16"])
 def test_training_draws_expand_to_the_full_observations(store, dtype):
     config = EnvConfig(embedding_dtype=dtype)
-    index = run_both(lambda mode: SearchVecEnv(store, 5, seed=4, config=config, observation=mode), dtype=dtype)
+    tables = load_tables(store)
+    index = run_both(lambda mode: SearchVecEnv(tables, 5, seed=4, config=config, observation=mode), dtype=dtype)
     assert index.observation_space["crop"].dtype == np.int64 and index.lookup.paths is not None
 
 
@@ -61,9 +62,10 @@ def test_tasks_on_other_scans_index_the_same_store_wide_tables(store):
     tables = load_tables(store)
     scans = ("Home_004_1", "Home_003_1", "Home_001_1")
     tasks = [Task(s, "red_cup", tables.image_names[tables.scan_index(s)][7 * k]) for k in range(3) for s in scans]
-    index = run_both(lambda mode: SearchVecEnv(store, 4, tasks=tasks, observation=mode, step_info=True))
+    loaded = load_tables(store, list(scans))
+    index = run_both(lambda mode: SearchVecEnv(loaded, 4, tasks=tasks, observation=mode, step_info=True))
     assert index.tables.scans == list(scans)
-    train = SearchVecEnv(store, 2, seed=0, observation="index")
+    train = SearchVecEnv(load_tables(store), 2, seed=0, observation="index")
     assert index.lookup.paths == train.lookup.paths
     assert index.observation_space == train.observation_space  # one model runs on both
     assert len(index.lookup.view) == tables.num_images and len(index.lookup.crop) == len(tables.crops)
@@ -77,17 +79,17 @@ def test_in_memory_tables_index_their_own_rows():
 
 def test_the_store_tables_are_written_once_and_rebuilt_when_features_change(tmp_path):
     store = write_synthetic_store(tmp_path / "store", {"train": TRAIN[:2], "test": TEST}, 3, 8)
-    first = SearchVecEnv(store, 2, seed=0, observation="index").lookup
+    first = SearchVecEnv(load_tables(store), 2, seed=0, observation="index").lookup
     views = [np.load(store / scan / "view.npy") for scan in (*TRAIN[:2], *TEST)]
     old = np.concatenate(views)
     assert np.array_equal(np.load(first.paths["view"]), old)
     crops = np.load(first.paths["crop"])
     assert not crops[0].any() and len(crops) == 1 + sum(len(np.load(store / s / "crops.npy")) for s in TRAIN[:2] + TEST)
     written = first.paths["view"].stat().st_mtime_ns
-    again = SearchVecEnv(store, 2, seed=0, observation="index").lookup
+    again = SearchVecEnv(load_tables(store), 2, seed=0, observation="index").lookup
     assert again.paths["view"].stat().st_mtime_ns == written
     write_synthetic_store(store, {"train": TRAIN[:2], "test": TEST}, 3, 8, seed=1)  # cache-features again
-    rebuilt = SearchVecEnv(store, 2, seed=0, observation="index").lookup
+    rebuilt = SearchVecEnv(load_tables(store), 2, seed=0, observation="index").lookup
     views = [np.load(store / scan / "view.npy") for scan in (*TRAIN[:2], *TEST)]
     assert np.array_equal(np.load(rebuilt.paths["view"]), np.concatenate(views))
     assert not np.array_equal(np.load(rebuilt.paths["view"]), old)
@@ -102,11 +104,11 @@ def test_search_env_index_observations_expand_to_its_full_ones(store):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    full, index = SearchEnv(store), SearchEnv(store, observation="index")
-    check_env(SearchEnv(store, observation="index"), skip_render_check=True)
-    sb3_check_env(SearchEnv(store, observation="index"))
+    full, index = SearchEnv(load_tables(store)), SearchEnv(load_tables(store), observation="index")
+    check_env(SearchEnv(load_tables(store), observation="index"), skip_render_check=True)
+    sb3_check_env(SearchEnv(load_tables(store), observation="index"))
     tables = index.lookup.arrays()
-    assert index.observation_space == SearchVecEnv(store, 1, observation="index").observation_space
+    assert index.observation_space == SearchVecEnv(load_tables(store), 1, observation="index").observation_space
     rng = np.random.default_rng(2)
     for episode in range(30):
         (obs, info), (i_obs, i_info) = full.reset(seed=episode), index.reset(seed=episode)
@@ -121,17 +123,17 @@ def test_search_env_index_observations_expand_to_its_full_ones(store):
             done = terminated or truncated
 
 
-@pytest.mark.parametrize("env", [SearchEnv, lambda store, **kw: SearchVecEnv(store, 2, **kw)])
+@pytest.mark.parametrize("env", [SearchEnv, lambda tables, **kw: SearchVecEnv(tables, 2, **kw)])
 def test_an_unknown_observation_mode_is_refused(store, env):
     with pytest.raises(ValueError, match="'full' or 'index'"):
-        env(store, observation="rows")
+        env(load_tables(store), observation="rows")
 
 
 def test_drqn_gathers_the_rows_of_the_store_tables_itself(store):
     from sb3_drqn import DRQN
     from sb3_drqn.policies import RecurrentDuelingQNetwork
 
-    venv = SearchVecEnv(store, 4, seed=0, observation="index")
+    venv = SearchVecEnv(load_tables(store), 4, seed=0, observation="index")
     arch = dict(branches={"view": [8], "crop": [8]}, pre_lstm=[16], lstm_hidden=16, value=[16], advantage=[16])
     lookup = {key: str(path) for key, path in venv.lookup.paths.items()}
     kwargs = dict(net_arch=arch, advantage_extra_key="allowed", lookup_tables=lookup)
@@ -139,7 +141,7 @@ def test_drqn_gathers_the_rows_of_the_store_tables_itself(store):
                  train_freq=8, seed=0, device="cpu")  # fmt: skip
     model.learn(200)
     assert model._n_updates > 0
-    full_env = SearchVecEnv(store, 4, seed=0)
+    full_env = SearchVecEnv(load_tables(store), 4, seed=0)
     full_net = RecurrentDuelingQNetwork(full_env.observation_space, 7, arch, advantage_extra_key="allowed")
     full_net.load_state_dict(model.policy.q_net.state_dict())
     venv.seed(5)

@@ -6,7 +6,7 @@ import csv
 import numpy as np
 import pytest
 import torch
-from avos.env import EnvConfig, SearchVecEnv, Task
+from avos.env import EnvConfig, SearchVecEnv, Task, load_tables
 from avos.env.inputs import TARGET_KEY, VISITED_KEY, VecAgentInputs, VisitCounts, target_row
 from avos.evaluation.search import evaluate_search
 from avos.training import train
@@ -42,7 +42,7 @@ def test_visit_counts_by_hand():
 
 
 def test_the_wrapper_counts_each_episode_apart(store):  # noqa: F811
-    env = SearchVecEnv(store, 3, split="train", seed=0, step_info=True, config=EnvConfig(budget=20))
+    env = SearchVecEnv(load_tables(store), 3, split="train", seed=0, step_info=True, config=EnvConfig(budget=20))
     wrapped = VecAgentInputs(env, target=True, visited=True)
     obs = wrapped.reset()
     assert np.allclose(obs[VISITED_KEY][:, 6], 0.1) and np.array_equal(obs[TARGET_KEY], target_row(obs["objects"]))
@@ -66,7 +66,7 @@ def test_the_wrapper_counts_each_episode_apart(store):  # noqa: F811
 def test_an_agent_with_the_extra_inputs_plays_batched_as_one_by_one(store, tmp_path, inputs):  # noqa: F811
     run = tmp_path / "run"
     train("configs/pqn.yaml", store, run, PQN_TINY + inputs)
-    env = SearchVecEnv(store, 1, split="train")
+    env = SearchVecEnv(load_tables(store), 1, split="train")
     names = env.tables.flat_image_names
     tasks = [Task(env.tables.scans[int(env.tables.scan_of[i])], "red_cup", names[i]) for i in range(0, 60, 5)]
     texts = []
@@ -78,7 +78,7 @@ def test_an_agent_with_the_extra_inputs_plays_batched_as_one_by_one(store, tmp_p
     assert len({(r["steps"], r["reward"], r["first_in_view"]) for r in rows}) > 1
     # a seed folder is an agent too, and seed_* names them all
     summary = evaluate_search(store, tasks, [f"ours:{run}/seed_*"], tmp_path / "seed", budget=20)
-    assert list(summary["methods"]) == [f"ours:{run}/seed_0"]
+    assert list(summary.methods) == [f"ours:{run}/seed_0"]
     seed_rows = list(csv.DictReader(open(tmp_path / "seed" / "episodes.csv")))
     assert [r["steps"] for r in seed_rows] == [r["steps"] for r in rows]  # one seed: it is the kept one
 
@@ -87,7 +87,7 @@ def test_the_auxiliary_labels_by_hand_and_the_q_values_ignore_them(store, tmp_pa
     from avos.env.inputs import AUXILIARY_KEY, auxiliary_labels
     from sb3_drqn import PQN
 
-    env = SearchVecEnv(store, 4, split="train", seed=1)
+    env = SearchVecEnv(load_tables(store), 4, split="train", seed=1)
     env.reset()
     t, poses, rows = env.tables, env.poses.copy(), env.target_rows.copy()
     labels = auxiliary_labels(t, poses, rows)

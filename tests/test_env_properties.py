@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from avos.dataset.instances import INSTANCE_IDS
-from avos.env import SearchEnv, Task
+from avos.env import SearchEnv, Task, load_tables
 from avos.env.synthetic import write_synthetic_store
 from avos.store import open_store
 from hypothesis import given, settings
@@ -19,7 +19,7 @@ ACTIONS = st.lists(st.sampled_from([0] + [1, 2, 3, 4, 5, 6] * 10), min_size=1, m
 def world(tmp_path_factory):
     store = write_synthetic_store(tmp_path_factory.mktemp("props") / "store", {"train": SCANS}, side=3, dim=4)
     features = {scan: open_store(store).scan(scan) for scan in SCANS}
-    return store, features, SearchEnv(store)
+    return store, features, SearchEnv(load_tables(store))
 
 
 def expected_step(f, image: int, action: int, row: int) -> tuple[float, int]:
@@ -88,4 +88,4 @@ def test_nothing_leaks_from_one_episode_into_the_next(world, seed, before, after
         _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             env.reset()
-    assert episode(env) == episode(SearchEnv(store))
+    assert episode(env) == episode(SearchEnv(load_tables(store)))

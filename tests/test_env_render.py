@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 from avos.dataset import write_instance_id_map, write_scan_metadata
 from avos.dataset.instances import INSTANCE_NAMES, depth_name
-from avos.env import SearchEnv
+from avos.env import SearchEnv, load_tables
 from avos.env.synthetic import synthetic_scan_features
 from avos.store import ARRAY_DTYPES, write_scan_features, write_store_info
 
@@ -48,7 +48,7 @@ def make_world_and_store(root):
 
 
 def test_frame_shows_the_scan_image_and_the_product_image(tmp_path):
-    env = SearchEnv(make_world_and_store(tmp_path), render_mode="rgb_array")
+    env = SearchEnv(load_tables(make_world_and_store(tmp_path)), render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     red = (frame[..., 0] > 200) & (frame[..., 1] < 60) & (frame[..., 2] < 60)
@@ -63,7 +63,7 @@ def test_frame_without_the_scan_images_is_a_plain_panel(tmp_path):
     store = make_world_and_store(tmp_path)
     for image in (tmp_path / "world" / SCAN / "jpg_rgb").iterdir():
         image.unlink()
-    env = SearchEnv(store, render_mode="rgb_array")
+    env = SearchEnv(load_tables(store), render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     red = (frame[..., 0] > 200) & (frame[..., 1] < 60) & (frame[..., 2] < 60)

@@ -54,8 +54,8 @@ def compare(venv, reference, steps, seed, all_infos):
 @pytest.mark.parametrize("step_info", [True, False])
 def test_training_draws_equal_seeded_search_envs(store, step_info):
     n, seed = 4, 11
-    venv = SearchVecEnv(store, n, seed=seed, step_info=step_info)
-    reference = DummyVecEnv([lambda: SearchEnv(store)] * n)
+    venv = SearchVecEnv(load_tables(store), n, seed=seed, step_info=step_info)
+    reference = DummyVecEnv([lambda: SearchEnv(load_tables(store))] * n)
     reference.seed(seed)
     episodes = compare(venv, reference, 400, seed, all_infos=step_info)
     assert episodes > 20
@@ -63,8 +63,8 @@ def test_training_draws_equal_seeded_search_envs(store, step_info):
 
 def test_float16_embeddings_are_equal_too(store):
     config = EnvConfig(embedding_dtype="float16")
-    venv = SearchVecEnv(store, 3, seed=8, config=config)
-    reference = DummyVecEnv([lambda: SearchEnv(store, config=config)] * 3)
+    venv = SearchVecEnv(load_tables(store), 3, seed=8, config=config)
+    reference = DummyVecEnv([lambda: SearchEnv(load_tables(store), config=config)] * 3)
     reference.seed(8)
     compare(venv, reference, 100, 2, all_infos=False)
     assert venv.reset()["view"].dtype == np.float16 and venv.observation_space["crop"].dtype == np.float16
@@ -72,8 +72,8 @@ def test_float16_embeddings_are_equal_too(store):
 
 def test_budget_endings_are_equal_too(store):
     config = EnvConfig(budget=9)
-    venv = SearchVecEnv(store, 3, seed=5, config=config, step_info=True)
-    reference = DummyVecEnv([lambda: SearchEnv(store, config=config)] * 3)
+    venv = SearchVecEnv(load_tables(store), 3, seed=5, config=config, step_info=True)
+    reference = DummyVecEnv([lambda: SearchEnv(load_tables(store), config=config)] * 3)
     reference.seed(5)
     compare(venv, reference, 60, 0, all_infos=True)
 
@@ -81,31 +81,31 @@ def test_budget_endings_are_equal_too(store):
 def test_task_lists_are_dealt_round_robin(store):
     tasks = [Task(TRAIN[k % 3], "red_cup", f"0{k % 3 + 1:03d}1{5 * k + 1:06d}0101.jpg") for k in range(7)]
     n = 3
-    venv = SearchVecEnv(store, n, tasks=tasks, step_info=True)
-    reference = DummyVecEnv([lambda i=i: SearchEnv(store, tasks=tasks[i::n]) for i in range(n)])
+    venv = SearchVecEnv(load_tables(store), n, tasks=tasks, step_info=True)
+    reference = DummyVecEnv([lambda i=i: SearchEnv(load_tables(store), tasks=tasks[i::n]) for i in range(n)])
     compare(venv, reference, 100, 1, all_infos=True)
 
 
 def test_seed_after_construction_and_reseeding_repeat_the_run(store):
-    venv = SearchVecEnv(store, 5)
+    venv = SearchVecEnv(load_tables(store), 5)
     venv.seed(3)
     first = venv.reset()["objects"].copy()
     first_infos = [dict(i) for i in venv.reset_infos]
     venv.seed(3)
     assert np.array_equal(venv.reset()["objects"], first) and venv.reset_infos == first_infos
-    seeded = SearchVecEnv(store, 5, seed=3)
+    seeded = SearchVecEnv(load_tables(store), 5, seed=3)
     seeded.reset()
     assert seeded.reset_infos == first_infos
 
 
 def test_observations_stay_valid_for_one_more_step(store):
-    venv = SearchVecEnv(store, 6, seed=0)
+    venv = SearchVecEnv(load_tables(store), 6, seed=0)
     obs = venv.reset()
     kept = {k: v.copy() for k, v in obs.items()}
     next_obs, *_ = venv.step(np.full(6, 6))
     assert all(np.array_equal(obs[k], kept[k]) for k in kept)  # still intact after the next step
     assert next_obs["view"] is not obs["view"]
-    fresh = SearchVecEnv(store, 6, seed=0, copy_obs=True)
+    fresh = SearchVecEnv(load_tables(store), 6, seed=0, copy_obs=True)
     a = fresh.reset()
     b, *_ = fresh.step(np.full(6, 6))
     c, *_ = fresh.step(np.full(6, 6))
@@ -115,7 +115,7 @@ def test_observations_stay_valid_for_one_more_step(store):
 def test_action_masks_for_maskable_algorithms(store):
     from sb3_contrib.common.maskable.utils import get_action_masks
 
-    venv = SearchVecEnv(store, 4, seed=2)
+    venv = SearchVecEnv(load_tables(store), 4, seed=2)
     venv.reset()
     masks = get_action_masks(venv)
     assert masks.shape == (4, 7) and masks.dtype == bool and masks[:, 0].all() and masks[:, 5:].all()
@@ -129,7 +129,7 @@ def test_action_masks_for_maskable_algorithms(store):
     "actions", [np.array([0, 7, 1, 1]), np.array([-1, 0, 0, 0]), np.zeros(3, int), np.full(4, 1.0)]
 )
 def test_bad_actions_are_refused(store, actions):
-    venv = SearchVecEnv(store, 4, seed=0)
+    venv = SearchVecEnv(load_tables(store), 4, seed=0)
     venv.reset()
     with pytest.raises(ValueError, match="action"):
         venv.step(actions)
@@ -146,7 +146,7 @@ def test_loaded_tables_are_shared_between_envs(store):
 def test_sb3_algorithms_run_on_it(store):
     from stable_baselines3 import PPO
 
-    venv = VecMonitor(SearchVecEnv(store, 4, seed=0))
+    venv = VecMonitor(SearchVecEnv(load_tables(store), 4, seed=0))
     model = PPO("MultiInputPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
     model.learn(64)
     assert model.num_timesteps == 64

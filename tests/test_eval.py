@@ -160,13 +160,13 @@ def test_search_csv_and_summary(store, tmp_path):
     assert all(1 <= int(r["steps"]) <= 15 for r in rows)
     assert all(r["proposals"] == "gt" for r in rows)
     assert {r["difficulty"] for r in rows if r["scan"] == "Home_003_2"} == {"hard"}
-    random = summary["methods"]["random"]
+    random = summary.methods["random"]
     assert random["all"]["episodes"] == 2 * len(tasks)
     assert set(random["by"]) == {"test_arrangement", "test_apartment"}
     assert set(random["by"]["test_arrangement"]["by"]) == {"simple", "hard"}
     wins = sum(r["success"] == "True" for r in rows if r["method"] == "random")
     assert random["all"]["successes"] == wins
-    assert json.loads((tmp_path / "summary.json").read_text())["methods"] == summary["methods"]
+    assert json.loads((tmp_path / "summary.json").read_text())["methods"] == summary.methods
 
 
 def test_unknown_method_is_refused_before_any_episode(store, tmp_path):
@@ -215,6 +215,6 @@ def test_episode_randomness_depends_only_on_seed_task_and_repeat(store, tmp_path
     rows_a = (tmp_path / "a" / "episodes.csv").read_text().splitlines()
     rows_b = (tmp_path / "b" / "episodes.csv").read_text().splitlines()
     assert rows_a[: len(rows_b)] == rows_b  # the first tasks run the same, whatever follows them
-    assert a["methods"]["random"]["all"]["episodes"] == 2 * len(tasks) and np.isfinite(
-        b["methods"]["random"]["all"]["episodes"]
+    assert a.methods["random"]["all"]["episodes"] == 2 * len(tasks) and np.isfinite(
+        b.methods["random"]["all"]["episodes"]
     )

@@ -114,9 +114,9 @@ def test_exploration_protocol(store, tmp_path):
     # round at once (step 1 shows the rice) and then walks on
     summary = evaluate_subtask("exploration", store, tasks([1, 0]), ["forward", "turn-away"], tmp_path, budget=8,
                                factory=scripted_factory)  # fmt: skip
-    turn = summary["methods"]["turn-away"]["all"]
+    turn = summary.methods["turn-away"]["all"]
     assert turn["curve"] == [1.0] * 8  # start 1 in view after its first action; start 0 in view from the outset
-    forward = summary["methods"]["forward"]["simple"]
+    forward = summary.methods["forward"]["simple"]
     assert forward["curve"][0] == 0.5 and forward["success_rate"] == 0.5 and np.all(np.diff(forward["curve"]) >= 0)
     assert (tmp_path / "fig4_exploration.png").stat().st_size > 1000
 
@@ -126,7 +126,7 @@ def test_approaching_protocol_splits_successes(store, tmp_path):
                                factory=scripted_factory)  # fmt: skip
     rows = (tmp_path / "episodes.csv").read_text().splitlines()
     assert len(rows) == 4
-    forward = summary["methods"]["forward"]
+    forward = summary.methods["forward"]
     # forward from P0/P1/P2 facing +x: confidences rise along the row and stay at P4 (0.6); no declaration
     assert forward["all"]["episodes"] == 3 and forward["successful"]["episodes"] == 0
     assert forward["all"]["mean_confidence"][0] == pytest.approx(np.mean([0.1, 0.2, 0.4]), abs=1e-6)
@@ -166,7 +166,7 @@ def test_swapped_rows_alternate(store):
 def test_termination_protocol_scores_only_the_declaration(store, tmp_path):
     summary = evaluate_subtask("termination", store, tasks([0, 2, 4, 0, 2, 4]), ["threshold", "never", "always"],
                                tmp_path, factory=scripted_factory)  # fmt: skip
-    methods = summary["methods"]
+    methods = summary.methods
     assert methods["threshold"]["all"]["success_rate"] == 1.0  # the swapped target has no box: never declared
     assert methods["never"]["all"]["success_rate"] == 0.5
     assert methods["never"]["swapped_rows"]["success_rate"] == 1.0

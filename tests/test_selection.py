@@ -20,7 +20,7 @@ torch.set_num_threads(1)
 
 def test_validation_tasks_lie_on_training_scans_only(store):  # noqa: F811
     info = json.loads((store / "store.json").read_text())
-    tables = SearchVecEnv(store, 1, split="train").tables
+    tables = SearchVecEnv(load_tables(store), 1, split="train").tables
     tasks = validation_tasks(tables, 200, seed=0)
     assert {t.scan for t in tasks} <= set(info["splits"]["train"])
     assert not {t.scan for t in tasks} & set(info["splits"]["test_arrangement"])

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 from avos import AvosError
+from avos.env import EnvConfig, load_tables
 from avos.env.synthetic import write_synthetic_store
 from avos.training import train
 from sb3_drqn import DRQN
@@ -119,7 +120,7 @@ def test_paper_and_quick_configs_load_and_build(store):
         cfg = load_config(TrainConfig, name)
         assert cfg.net.lstm_hidden == hidden and cfg.net.lstm_layers == layers
     cfg = load_config(TrainConfig, "configs/quick.yaml")
-    env = SearchVecEnv(store, 2, config=cfg.env, seed=0)
+    env = SearchVecEnv(load_tables(store), 2, config=cfg.env, seed=0)
     model = make_model(cfg, env, None, __import__("pathlib").Path("/tmp"), 0)
     obs = env.reset()
     action, state = model.predict(obs, None, np.ones(2, bool), deterministic=True)
@@ -170,7 +171,7 @@ def test_pqn_trains_on_index_observations_resumes_and_is_evaluated_on_full_ones(
     assert [int(r["steps"]) for r in csv.DictReader(open(run / "seed_0" / "curve.csv"))][-2:] == [768, 1024]
     # ours:RUN plays on full observations (SearchEnv) exactly as the model does on index observations
     agent = PQN.load(run / "model.zip")
-    vec = SearchVecEnv(store, 1, split="train", observation="index", config=__import__("avos").env.EnvConfig(budget=20))
+    vec = SearchVecEnv(load_tables(store), 1, split="train", observation="index", config=EnvConfig(budget=20))
     task = validation_tasks(vec.tables, 1, seed=3)[0]
     indexed = agent_view(SearchVecEnv(vec.tables, 1, tasks=[task], observation="index"), {"previous_action"})
     policy = DrqnPolicy(run, vec.tables)

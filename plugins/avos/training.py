@@ -29,7 +29,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
-from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
+from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task, load_tables
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
@@ -471,6 +471,15 @@ def lookup_paths(env: SearchVecEnv, store) -> dict[str, str] | None:
     return {key: str(Path(path).resolve()) for key, path in env.lookup.paths.items()}
 
 
+def training_env(cfg: TrainConfig, store: str | Path, seed: int) -> tuple[SearchVecEnv, dict[str, str] | None]:
+    """The config's batched env over the training scans of the store folder ``store``, and its lookup table files
+    (index mode, see :func:`lookup_paths`)."""
+    tables = load_tables(store, split="train", config=cfg.env)
+    observation = cfg.train.observation
+    env = SearchVecEnv(tables, cfg.train.n_envs, split="train", config=cfg.env, seed=seed, observation=observation)
+    return env, lookup_paths(env, store)
+
+
 def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_progress=None) -> dict:
     """Train (or resume) one seed in ``run``; return its final training-task success and best validation."""
     run.mkdir(parents=True, exist_ok=True)
@@ -480,10 +489,8 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     if cfg.train.threads is not None:
         th.set_num_threads(cfg.train.threads)
     model_class = ALGORITHMS[cfg.algorithm]
-    env = SearchVecEnv(
-        store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed, observation=cfg.train.observation
-    )
-    tables, lookup = env.tables, lookup_paths(env, store)
+    env, lookup = training_env(cfg, store, seed)
+    tables = env.tables
     env = agent_view(env, input_keys(cfg.net))
     # one validation set for every seed of the run (and for any run with the same train.seed): comparable curves
     tasks = validation_tasks(tables, cfg.train.validation_tasks, cfg.train.seed)

@@ -15,8 +15,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from avos.config import load_config
-from avos.env import SearchVecEnv
-from avos.training import TrainConfig, agent_view, input_keys, lookup_paths, make_model
+from avos.training import TrainConfig, agent_view, input_keys, make_model, training_env
 
 
 @dataclass
@@ -83,10 +82,7 @@ def learning_speed(
     cfg = load_config(TrainConfig, config, overrides)
     if cfg.train.threads is not None:
         th.set_num_threads(cfg.train.threads)
-    env = SearchVecEnv(
-        store, cfg.train.n_envs, split="train", config=cfg.env, seed=seed, observation=cfg.train.observation
-    )
-    lookup = lookup_paths(env, store)
+    env, lookup = training_env(cfg, store, seed)
     with tempfile.TemporaryDirectory() as run:
         model = make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(run), seed)
         watch = _Stopwatch(seconds)

@@ -9,7 +9,7 @@ from pydantic import ValidationError
 
 from avos import AvosError
 from avos.baselines.aic import AicPolicy, train_aic
-from avos.baselines.base import BaselinesConfig, BayesianConfig, Policy, PolicyContext
+from avos.baselines.base import BaselinesConfig, BayesianConfig, PolicyContext
 from avos.baselines.bayesian import BayesianPolicy
 from avos.baselines.simple import (
     ForwardPolicy,
@@ -18,6 +18,7 @@ from avos.baselines.simple import (
     RotatingPolicy,
     ThresholdPolicy,
 )
+from avos.policy import Policy, UnknownMethodError
 
 POLICIES: dict[str, Callable[..., Policy]] = {
     "random": RandomPolicy,
@@ -50,7 +51,7 @@ def make_policy(name: str, context: PolicyContext, **options) -> Policy:
         For an unknown name (listing the names), a bad option, or what the policy lacks (world, weights).
     """
     if name not in POLICIES:
-        raise AvosError(f"unknown method {name!r}; use one of {', '.join(POLICIES)}.")
+        raise UnknownMethodError(f"unknown method {name!r}; use one of {', '.join(POLICIES)}.")
     if options:
         fields = BaselinesConfig.model_fields
         unknown = sorted(set(options) - set(fields))
@@ -72,7 +73,6 @@ __all__ = [
     "BaselinesConfig",
     "BayesianConfig",
     "BayesianPolicy",
-    "Policy",
     "PolicyContext",
     "make_policy",
     "train_aic",

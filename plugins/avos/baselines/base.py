@@ -1,4 +1,5 @@
-"""The interface every baseline implements, the context it is built from and the baselines' config.
+"""What a baseline is built from (:class:`PolicyContext`), the baselines' config and helpers they share; the
+interface they implement is :class:`avos.policy.Policy`.
 
 A policy sees what the evaluation runner gets from :class:`~avos.env.SearchEnv`: the observation (``objects``
 [33, 5] with the target's row flagged, ``allowed`` [7]) and the info (``scan``, ``target``, ``image``, ``step``,
@@ -10,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
 
 import numpy as np
 from pydantic import Field
@@ -81,21 +81,6 @@ class PolicyContext:
         if name not in self._scans:
             self._scans[name] = self.store.scan(name, verify=False)
         return self._scans[name]
-
-
-class Policy(Protocol):
-    """A baseline: reset once per episode, then one action (or a declare decision) per step."""
-
-    name: str
-
-    def reset(self, info: dict, rng: np.random.Generator) -> None:
-        """Start an episode; ``info`` is :meth:`SearchEnv.reset`'s info. All randomness comes from ``rng``."""
-
-    def act(self, obs: dict, info: dict) -> int:
-        """The action (0 declare, 1..6 moves) for the current step's observation and info."""
-
-    def wants_to_declare(self, obs: dict, info: dict) -> bool:
-        """The termination subtask: would the policy declare here?"""
 
 
 def target_row(info: dict) -> int:

@@ -25,7 +25,8 @@ from avos.baselines.bayesian import BayesianPolicy
 from avos.baselines.bayesian_reference import ReferenceBayesianPolicy
 from avos.dataset import World
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, group_of
-from avos.env import EnvConfig, SearchEnv, Task
+from avos.env import EnvConfig, SearchEnv, Task, load_tables
+from avos.env.tasks import task_scans
 from avos.store import open_store, write_scan_features, write_store_info
 
 ORACLE_SETTINGS = {"proposals": "gt", "embedding_model": "none"}
@@ -174,7 +175,8 @@ def compare_planners(
         planner computes each scan's footprints at its first episode there, timed apart from the steps.
     """
     store = open_store(store_dir)
-    env = SearchEnv(store_dir, tasks=list(tasks), config=EnvConfig(budget=budget, verify_checksums=False))
+    env_config = EnvConfig(budget=budget, verify_checksums=False)
+    env = SearchEnv(load_tables(store_dir, task_scans(tasks), env_config), tasks=list(tasks), config=env_config)
     context = PolicyContext(store, world, config)
     new, reference = BayesianPolicy(context), ReferenceBayesianPolicy(context)
     result = Comparison(PlanningTimes(), PlanningTimes(), 0, 0, 0, 0, 0)

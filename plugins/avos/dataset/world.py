@@ -8,8 +8,10 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, PAPER_SPLITS
+from avos.dataset.instances import INSTANCE_IDS, PAPER_SPLITS, group_matrix, target_rows
 from avos.dataset.scan import Scan, load_scan
 
 SCAN_FOLDER = re.compile(r"(Home|Office|Gen)_\d{3}_\d")
@@ -62,6 +64,17 @@ class World:
         if split not in self.splits:
             raise AvosError(f"unknown split {split!r}: use one of {', '.join(SPLIT_NAMES)}.")
         return [s for s in self.splits[split] if s in self.scan_names]
+
+    def scan_in_view(self, scan: str) -> tuple[list[str], np.ndarray]:
+        """A scan's image names and bool [n, 33]: a ground-truth box of the class's group is in the image."""
+        s = self.scan(scan)
+        members = group_matrix()[1:, :]  # [33, 34]: class row -> the ids that count as it
+        return list(s.image_names), (s.has_box.astype(np.int32) @ members.T.astype(np.int32)) > 0
+
+    def scan_targets(self, scan: str, in_view: np.ndarray) -> np.ndarray:
+        """The class rows a task in ``scan`` may target: its present instances in view somewhere (``in_view``
+        from :meth:`scan_in_view`)."""
+        return target_rows(self.scan(scan).present_names, in_view)
 
     def difficulty(self, scan: str) -> str:
         """The scan's difficulty (simple, medium, hard) from the splits; ``""`` when they give none."""

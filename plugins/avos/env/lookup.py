@@ -95,10 +95,10 @@ def observation_lookup(tables: SearchTables, observation: str) -> tuple[LookupTa
 
 def lookup_tables(tables: SearchTables) -> LookupTables:
     """The lookup tables for an env over ``tables``: the store's (written if missing or stale), else in memory."""
-    if not (Path(tables.store_path) / "store.json").is_file():
+    if not (Path(tables.path) / "store.json").is_file():
         rows = np.arange(tables.num_images, dtype=np.int64)
         return LookupTables(tables.view, tables.crops, rows, tables.crop_row, None)
-    store = Path(tables.store_path).resolve()  # absolute paths: a saved model finds them from any folder
+    store = Path(tables.path).resolve()  # absolute paths: a saved model finds them from any folder
     layout = _store_layout(store)
     paths = {key: store / LOOKUP_DIR / name for key, name in TABLE_FILES.items()}
     # one process at a time checks and (re)writes: the rewrite replaces the folder, which another process must not

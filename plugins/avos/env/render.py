@@ -45,13 +45,13 @@ class Renderer:
     def world(self):
         """The world the store was built from, or None (with ``_world_error`` saying why)."""
         if self._world is None and self._world_error is None:
-            root = self.tables.store_info.get("world")
+            root = self.tables.info.get("world")
             if not root:
                 self._world_error = "store.json names no world"
             else:
                 root = Path(root)
                 if not root.is_absolute() and not root.exists():
-                    root = Path(self.tables.store_path) / root
+                    root = Path(self.tables.path) / root
                 try:
                     self._world = open_world(root)
                 except AvosError as exc:

@@ -10,36 +10,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from avos import AvosError
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
 from avos.env.lookup import LookupTables, observation_lookup
 from avos.env.rules import ACTION_NAMES, DECLARE, NUM_ACTIONS, EnvConfig, reward_code, reward_table
-from avos.env.tables import SearchTables, load_tables, open_for_env
-from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks, task_scans
-
-
-def observation_space(
-    embedding_dim: int, embedding_dtype: str = "float32", index_rows: tuple[int, int] | None = None
-) -> spaces.Dict:
-    """The observation space for embeddings of width ``embedding_dim`` (see :class:`SearchEnv`).
-
-    With ``index_rows`` (the row counts of the view and crop tables), ``view`` and ``crop`` are int64 [1] row
-    numbers into those tables instead (index observations, :mod:`avos.env.lookup`).
-    """
-    limit = float(np.finfo(np.float16).max)  # embeddings are stored as float16
-    if index_rows is None:
-        view = spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype)
-        crop = spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype)
-    else:
-        view, crop = (spaces.Box(0, rows - 1, (1,), np.int64) for rows in index_rows)
-    return spaces.Dict(
-        {
-            "objects": spaces.Box(-1.0, 1.0, (NUM_INSTANCES, 5), np.float32),
-            "view": view,
-            "crop": crop,
-            "allowed": spaces.Box(0.0, 1.0, (NUM_ACTIONS,), np.float32),
-        }
-    )
+from avos.env.tables import SearchTables, observation_space
+from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks
 
 
 def check_action(action) -> int:
@@ -57,24 +32,6 @@ def check_action(action) -> int:
     return a
 
 
-def split_scans(store_info: dict, split: str, where) -> list[str]:
-    """The scans of ``split`` named in the store's ``splits``, or an error listing the splits."""
-    splits = store_info.get("splits", {})
-    if split not in splits:
-        raise AvosError(f"{where}: no split {split!r} in store.json; use one of {', '.join(splits) or 'none'}.")
-    return list(splits[split])
-
-
-def open_tables(store, config: EnvConfig, split: str, tasks: Sequence[Task] | None) -> SearchTables:
-    """Load the scans an env needs: the split's for training draws, else the task list's."""
-    if not isinstance(store, SearchTables):
-        store = open_for_env(store, config)
-    info = store.store_info if isinstance(store, SearchTables) else store.info
-    path = store.store_path if isinstance(store, SearchTables) else store.path
-    scans = task_scans(tasks) if tasks is not None else split_scans(info, split, path)
-    return load_tables(store, scans, config)
-
-
 class SearchEnv(gym.Env):
     """Search for a target object in one AVD scan by moving on its pose graph, then declare it.
 
@@ -89,6 +46,10 @@ class SearchEnv(gym.Env):
     Rewards (each later rule overrides the earlier; constants in :class:`~avos.env.rules.Rewards`)
         -2 per action; a move entering a declarable pose +10, leaving one -10, between two 0; a move that does
         not exist -5 (the robot stays); declare +50 in a declarable pose, else -50.
+    Starting state
+        Training (no ``tasks``): each reset draws a scan of ``split``, a target among ``objects`` present in it
+        (in view somewhere in the scan) and a start image uniformly, from ``self.np_random``. Evaluation: the
+        next task of ``tasks`` (scan, target, start image). Every episode starts with no move made.
     Episode end
         ``terminated`` on any declaration, ``truncated`` after ``config.budget`` (125) actions.
     Info
@@ -99,9 +60,9 @@ class SearchEnv(gym.Env):
 
     Parameters
     ----------
-    store
-        The feature store: a folder, an opened :class:`~avos.store.FeatureStore`, or loaded
-        :class:`~avos.env.tables.SearchTables` (to share them between environments).
+    tables
+        The feature store's tables, from :func:`~avos.env.load_tables` (share them between environments);
+        they must hold the scans of ``split`` or of ``tasks``.
     split
         Without ``tasks``: the split whose scans training draws use (see :mod:`avos.env.tasks`).
     tasks
@@ -116,13 +77,25 @@ class SearchEnv(gym.Env):
     observation
         ``"full"``, or ``"index"``: ``view`` and ``crop`` are int64 [1] rows of the embedding tables
         ``self.lookup`` (:mod:`avos.env.lookup`), as in :class:`~avos.env.SearchVecEnv`.
+
+    Examples
+    --------
+    >>> import gymnasium as gym
+    >>> from avos.env import load_tables
+    >>> tables = load_tables("stores/small-ss", split="train")  # doctest: +SKIP
+    >>> env = gym.make("avos/Search-v0", tables=tables)  # doctest: +SKIP
+    >>> obs, info = env.reset(seed=0)  # doctest: +SKIP
+
+    Version history
+    ---------------
+    v0: the first version (the observation, actions, rewards and episode ends above).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
-        store,
+        tables: SearchTables,
         split: str = "train",
         tasks: Sequence[Task] | None = None,
         objects: Sequence[str] = TRAINING_OBJECTS,
@@ -135,13 +108,13 @@ class SearchEnv(gym.Env):
         self.config = config or EnvConfig()
         self.render_mode = render_mode
         self.tasks = list(tasks) if tasks is not None else None
-        self.tables = open_tables(store, self.config, split, self.tasks)
+        self.tables = tables
+        tables.check_settings(self.config)
         if self.tasks is not None:
             self._task_starts, self._task_rows = resolve_tasks(self.tables, self.tasks)
             self._pool = None
         else:
-            scans = split_scans(self.tables.store_info, split, self.tables.store_path)
-            self._pool = TrainingPool.build(self.tables, scans, objects)
+            self._pool = TrainingPool.build(tables, tables.split_scans(split), objects)
         self.lookup: LookupTables | None
         self.lookup, rows = observation_lookup(self.tables, observation)
         self.observation_space = observation_space(self.tables.embedding_dim, self.config.embedding_dtype, rows)

@@ -1,5 +1,8 @@
 """The feature store as flat lookup tables, so that an environment step is a few indexing operations.
 
+:func:`load_tables` is the one place where a store folder becomes :class:`SearchTables`; everything past it
+(both environments, the evaluation runners, the baselines' episodes) takes the tables.
+
 All scans' arrays are concatenated, and every image gets a global index (``offsets[s] + local index``). Pose
 pointers become global indices too, with an impossible move pointing back at the image itself, so the next
 pose of any (image, action) pair is one lookup in ``next_pose[image * 7 + action]``. Per-class arrays are
@@ -12,11 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from gymnasium import spaces
 
 from avos import AvosError
 from avos.dataset.instances import NUM_INSTANCES
 from avos.env.rules import NUM_ACTIONS, EnvConfig
-from avos.store import RERUN, FeatureStore, ScanFeatures, check_settings, open_store
+from avos.store import RERUN, ScanFeatures, check_settings, open_store
 
 
 @dataclass(eq=False)
@@ -25,8 +29,8 @@ class SearchTables:
 
     Attributes
     ----------
-    store_path, store_info
-        Where the store is and its ``store.json``.
+    path, info
+        Where the store is and its ``store.json`` (the names of :class:`~avos.store.FeatureStore`'s fields).
     scans, image_names
         The scans loaded, in table order, and each scan's image names.
     offsets
@@ -56,8 +60,8 @@ class SearchTables:
         Per scan, int64 class rows a task may target (:meth:`~avos.store.ScanFeatures.target_rows`).
     """
 
-    store_path: Path
-    store_info: dict
+    path: Path
+    info: dict
     scans: list[str]
     image_names: list[list[str]]
     offsets: np.ndarray
@@ -95,15 +99,15 @@ class SearchTables:
             return self.scans.index(scan)
         except ValueError:
             raise AvosError(
-                f"{self.store_path}: scan {scan!r} is not loaded (loaded: {', '.join(self.scans)}); "
-                f"{RERUN} for it or pick another scan."
+                f"{self.path}: scan {scan!r} is not loaded (loaded: {', '.join(self.scans)}); load the tables "
+                f"with it (load_tables(store, scans=[...])) or pick another scan."
             ) from None
 
     def image_index(self, scan_index: int, name: str) -> int:
         """Global index of image ``name`` (``.jpg`` optional) of a scan, or an error naming it."""
         local = self._name_index[scan_index].get(name.removesuffix(".jpg"))
         if local is None:
-            raise AvosError(f"{self.store_path}: scan {self.scans[scan_index]} has no image {name!r}.")
+            raise AvosError(f"{self.path}: scan {self.scans[scan_index]} has no image {name!r}.")
         return int(self.offsets[scan_index]) + local
 
     def image_name(self, image: int) -> str:
@@ -115,6 +119,24 @@ class SearchTables:
         ``present_instance_names.txt``), in view somewhere in it. A look-alike standing in for an absent
         instance does not make it present (it only counts when declaring)."""
         return self.targets[scan_index]
+
+    def check_settings(self, config: EnvConfig) -> None:
+        """An error naming the first store setting (proposals, embedding model) that differs from ``config``'s."""
+        check_env_settings(self.info, self.path, config)
+
+    def split_scans(self, split: str) -> list[str]:
+        """The scans of ``split`` named in the store's ``splits``, or an error listing the splits."""
+        return split_scans(self.info, split, self.path)
+
+    def scan_in_view(self, scan: str) -> tuple[list[str], np.ndarray]:
+        """A scan's image names and bool [n, 33]: a ground-truth box of the class's group is in the image."""
+        s = self.scan_index(scan)
+        lo, hi = int(self.offsets[s]), int(self.offsets[s + 1])
+        return self.image_names[s], self.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES)
+
+    def scan_targets(self, scan: str, in_view: np.ndarray) -> np.ndarray:
+        """The class rows a task in ``scan`` may target (``in_view`` is already part of the tables)."""
+        return self.present_rows(self.scan_index(scan))
 
     def shortest_path(self, start: int, row: int) -> int:
         """Fewest actions from global image ``start`` to declaring class ``row`` correctly, -1 if none."""
@@ -144,18 +166,12 @@ def distances_to_declarable(moves: np.ndarray, declarable: np.ndarray) -> np.nda
     return distance
 
 
-def open_for_env(store, config: EnvConfig) -> FeatureStore:
-    """A store given as a path or an opened store, its ``store.json`` checked against the env's settings."""
-    if isinstance(store, (str, Path)):
-        store = open_store(store)
-    for key, want in expected_settings(config).items():
-        have = store.info.get(key, store.info.get("settings", {}).get(key))
-        if have != want:
-            raise AvosError(
-                f"{Path(store.path) / 'store.json'}: the store was built with {key}={have!r} but the "
-                f"environment expects {want!r}; {RERUN} with {key}={want!r} or change the env setting."
-            )
-    return store
+def split_scans(info: dict, split: str, where) -> list[str]:
+    """The scans of ``split`` in a store's ``store.json`` (``info``), or an error naming ``where`` and the splits."""
+    splits = info.get("splits", {})
+    if split not in splits:
+        raise AvosError(f"{where}: no split {split!r} in store.json; use one of {', '.join(splits) or 'none'}.")
+    return list(splits[split])
 
 
 def expected_settings(config: EnvConfig) -> dict:
@@ -164,19 +180,23 @@ def expected_settings(config: EnvConfig) -> dict:
     return {key: value for key, value in wanted.items() if value is not None}
 
 
-def load_tables(store, scans: list[str] | None = None, config: EnvConfig | None = None) -> SearchTables:
-    """Load ``scans`` of a store (a path, an opened store, or already loaded tables) as :class:`SearchTables`.
+def load_tables(
+    store: str | Path, scans: list[str] | None = None, config: EnvConfig | None = None, *, split: str | None = None
+) -> SearchTables:
+    """Load scans of the feature store folder ``store`` as :class:`SearchTables`.
 
-    Load once and pass the tables as the ``store`` of several environments to share them.
+    Load once and pass the tables to several environments to share them.
 
     Parameters
     ----------
     store
-        A store folder, an opened :class:`~avos.store.FeatureStore`, or tables (checked and returned).
+        The store folder (from ``avos cache-features``).
     scans
-        The scans to load; ``None``: every scan of the store.
+        The scans to load; ``None``: the scans of ``split``, or every scan of the store.
     config
         The env settings the store must match, and whether to verify checksums (default: ``EnvConfig()``).
+    split
+        Load the scans of this split of the store's ``store.json`` (instead of ``scans``).
 
     Raises
     ------
@@ -184,22 +204,58 @@ def load_tables(store, scans: list[str] | None = None, config: EnvConfig | None 
         If the store's settings differ from ``config``, a scan is missing, or the scans disagree in shape.
     """
     config = config or EnvConfig()
-    if isinstance(store, SearchTables):
-        for scan in scans or ():
-            store.scan_index(scan)
-        return store
-    store = open_for_env(store, config)
-    scans = store.scan_names() if scans is None else scans
+    opened = open_store(store)
+    check_env_settings(opened.info, opened.path, config)
+    if split is not None:
+        if scans is not None:
+            raise ValueError("load_tables takes scans or split, not both.")
+        scans = split_scans(opened.info, split, opened.path)
+    scans = opened.scan_names() if scans is None else scans
     if not scans:
-        raise AvosError(f"{store.path}: no scans to search in; check the split or the task list.")
-    available = set(store.scan_names())
+        raise AvosError(f"{opened.path}: no scans to search in; check the split or the task list.")
+    available = set(opened.scan_names())
     for scan in scans:
         if scan not in available:
-            raise AvosError(f"{store.path}: no features for scan {scan!r}; {RERUN} for it.")
-    features = [store.scan(scan, verify=config.verify_checksums) for scan in scans]
+            raise AvosError(f"{opened.path}: no features for scan {scan!r}; {RERUN} for it.")
+    features = [opened.scan(scan, verify=config.verify_checksums) for scan in scans]
     for f in features:  # every scan's manifest too, since scans are built (and rebuilt) one by one
         check_settings(f.manifest, expected_settings(config), f.path / "manifest.json")
-    return tables_from_features(features, store.info, Path(store.path))
+    return tables_from_features(features, opened.info, Path(opened.path))
+
+
+def check_env_settings(info: dict, path: Path, config: EnvConfig) -> None:
+    """A store's ``store.json`` (``info``) against the env's settings: an error naming the first that differs."""
+    for key, want in expected_settings(config).items():
+        have = info.get(key, info.get("settings", {}).get(key))
+        if have != want:
+            raise AvosError(
+                f"{Path(path) / 'store.json'}: the store was built with {key}={have!r} but the "
+                f"environment expects {want!r}; {RERUN} with {key}={want!r} or change the env setting."
+            )
+
+
+def observation_space(
+    embedding_dim: int, embedding_dtype: str = "float32", index_rows: tuple[int, int] | None = None
+) -> spaces.Dict:
+    """The observation space of both environments for embeddings of width ``embedding_dim``.
+
+    With ``index_rows`` (the row counts of the view and crop tables), ``view`` and ``crop`` are int64 [1] row
+    numbers into those tables instead (index observations, :mod:`avos.env.lookup`).
+    """
+    limit = float(np.finfo(np.float16).max)  # embeddings are stored as float16
+    if index_rows is None:
+        view = spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype)
+        crop = spaces.Box(-limit, limit, (embedding_dim,), embedding_dtype)
+    else:
+        view, crop = (spaces.Box(0, rows - 1, (1,), np.int64) for rows in index_rows)
+    return spaces.Dict(
+        {
+            "objects": spaces.Box(-1.0, 1.0, (NUM_INSTANCES, 5), np.float32),
+            "view": view,
+            "crop": crop,
+            "allowed": spaces.Box(0.0, 1.0, (NUM_ACTIONS,), np.float32),
+        }
+    )
 
 
 def _check_shapes(features: list[ScanFeatures]) -> None:
@@ -214,16 +270,16 @@ def _check_shapes(features: list[ScanFeatures]) -> None:
             )
 
 
-def tables_from_features(features: list[ScanFeatures], store_info: dict, store_path: Path) -> SearchTables:
+def tables_from_features(features: list[ScanFeatures], info: dict, path: Path) -> SearchTables:
     """Concatenate scans' features (opened from a store, or built in memory) into :class:`SearchTables`.
 
     Parameters
     ----------
     features
         The scans, in table order.
-    store_info
+    info
         The store's ``store.json`` (its ``splits`` choose training scans).
-    store_path
+    path
         Where the store is, for messages.
     """
     _check_shapes(features)
@@ -251,8 +307,8 @@ def tables_from_features(features: list[ScanFeatures], store_info: dict, store_p
     objects[:, :, 1:] = np.concatenate([f.objects for f in features])
     legal_all = np.concatenate(legal)
     return SearchTables(
-        store_path=store_path,
-        store_info=store_info,
+        path=path,
+        info=info,
         scans=[f.scan for f in features],
         image_names=[list(f.image_names) for f in features],
         offsets=offsets,

@@ -65,7 +65,7 @@ class TrainingPool:
         usable = [s for s, rows in present.items() if len(rows)]
         if not usable:
             raise AvosError(
-                f"{tables.store_path}: none of the scans {', '.join(scans)} shows any of the "
+                f"{tables.path}: none of the scans {', '.join(scans)} shows any of the "
                 f"{len(wanted)} search objects; use another split or other objects."
             )
         rows = np.zeros((len(usable), max(len(present[s]) for s in usable)), dtype=np.int64)

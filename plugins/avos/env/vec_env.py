@@ -3,12 +3,12 @@
 Every episode follows the rules of :class:`~avos.env.SearchEnv` exactly; a step is a handful of gathers from
 the :class:`~avos.env.tables.SearchTables` and a reward lookup in :func:`~avos.env.rules.reward_table`.
 
-Seeding rule: ``SearchVecEnv(store, n, seed=s)`` (or ``venv.seed(s)`` before ``reset()``) gives episode slot
+Seeding rule: ``SearchVecEnv(tables, n, seed=s)`` (or ``venv.seed(s)`` before ``reset()``) gives episode slot
 ``i`` the generator ``gymnasium.utils.seeding.np_random(s + i)``, and every later episode of that slot draws
-its task from the same generator. That is what ``SearchEnv(store).reset(seed=s + i)`` followed by plain
+its task from the same generator. That is what ``SearchEnv(tables).reset(seed=s + i)`` followed by plain
 ``reset()`` calls does, so the trajectories equal those of ``DummyVecEnv([SearchEnv] * n)`` seeded with ``s``.
 With a task list, slot ``i`` runs tasks ``i, i + n, i + 2n, ...`` and then again from ``i``, like
-``SearchEnv(store, tasks=tasks[i::n])``.
+``SearchEnv(tables, tasks=tasks[i::n])``.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from avos.dataset.instances import INSTANCE_NAMES, NUM_INSTANCES, TRAINING_OBJECTS
 from avos.env.lookup import LookupTables, observation_lookup
-from avos.env.rules import DECLARE, NUM_ACTIONS, EnvConfig, reward_table
-from avos.env.search_env import observation_space, open_tables, split_scans
+from avos.env.rules import DECLARE, NUM_ACTIONS, EnvConfig, reward_code, reward_table
+from avos.env.tables import SearchTables, observation_space
 from avos.env.tasks import UNIFORMS_PER_TASK, Task, TrainingPool, resolve_tasks
 
 UNIFORM_BLOCK = 64  # tasks' worth of uniforms drawn per generator call (the same stream as one call per task)
@@ -53,8 +53,8 @@ class SearchVecEnv(VecEnv):
 
     Parameters
     ----------
-    store, split, tasks, objects, config
-        As for :class:`~avos.env.SearchEnv` (``store`` may be shared :class:`~avos.env.tables.SearchTables`).
+    tables, split, tasks, objects, config
+        As for :class:`~avos.env.SearchEnv`.
     n_envs
         Number of episodes stepped together.
     seed
@@ -69,7 +69,7 @@ class SearchVecEnv(VecEnv):
 
     def __init__(
         self,
-        store,
+        tables: SearchTables,
         n_envs: int,
         split: str = "train",
         tasks: Sequence[Task] | None = None,
@@ -85,7 +85,8 @@ class SearchVecEnv(VecEnv):
         self.config = config or EnvConfig()
         self.render_mode = None
         self.tasks = list(tasks) if tasks is not None else None
-        self.tables = t = open_tables(store, self.config, split, self.tasks)
+        self.tables = t = tables
+        tables.check_settings(self.config)
         if self.tasks is not None:
             if n_envs > len(self.tasks):
                 raise ValueError(f"{len(self.tasks)} tasks cannot fill {n_envs} episode slots; use fewer.")
@@ -93,7 +94,7 @@ class SearchVecEnv(VecEnv):
             self._task_round = np.zeros(n_envs, dtype=np.int64)
             self._tasks_per_slot = np.array([len(self.tasks[i::n_envs]) for i in range(n_envs)])
         else:
-            self._pool = TrainingPool.build(t, split_scans(t.store_info, split, t.store_path), objects)
+            self._pool = TrainingPool.build(t, t.split_scans(split), objects)
             self._generators: list[np.random.Generator | None] = [None] * n_envs
             self._uniforms = np.zeros((n_envs, UNIFORM_BLOCK, UNIFORMS_PER_TASK))
             self._cursor = np.full(n_envs, UNIFORM_BLOCK, dtype=np.int64)  # UNIFORM_BLOCK: block used up
@@ -173,7 +174,7 @@ class SearchVecEnv(VecEnv):
         now = t.declarable[image * NUM_INSTANCES + self._row]
         declare = a == DECLARE
         legal = t.legal[k]
-        rewards = self._rewards[(declare << 3) | (legal << 2) | (self._declarable << 1) | now]
+        rewards = self._rewards[reward_code(declare, legal, self._declarable, now)]
         success = declare & self._declarable
         self._image[:] = image
         self._declarable[:] = now

@@ -59,10 +59,10 @@ class DrqnPolicy:
         self.name = f"ours:{run}"
         run_info = root / "run.json"
         trained_on = json.loads(run_info.read_text()).get("proposals") if run_info.is_file() else None
-        store_proposals = tables.store_info.get("proposals")
+        store_proposals = tables.info.get("proposals")
         if trained_on and trained_on != store_proposals:
             raise AvosError(
-                f"{run_info}: the agent was trained on {trained_on!r} proposals, the store {tables.store_path} holds "
+                f"{run_info}: the agent was trained on {trained_on!r} proposals, the store {tables.path} holds "
                 f"{store_proposals!r}; evaluate each agent on a store of its own proposal type (the paper trains one "
                 "agent per type)."
             )
@@ -72,7 +72,7 @@ class DrqnPolicy:
         want = space["view"].shape[0]
         if want != tables.embedding_dim:
             raise AvosError(
-                f"{path}: the model reads embeddings of width {want}, the store {tables.store_path} has "
+                f"{path}: the model reads embeddings of width {want}, the store {tables.path} has "
                 f"{tables.embedding_dim}; evaluate on a store built with the model's embedding model."
             )
         self._dtypes = {key: space[key].dtype for key in space.spaces}

@@ -12,7 +12,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from avos.env import Task
-from avos.evaluation.runner import EpisodeRun, check_tasks, make_method, run_episodes
+from avos.evaluation.methods import make_method
+from avos.evaluation.runner import EpisodeRun, check_tasks, run_episodes
 
 
 @dataclass(frozen=True)

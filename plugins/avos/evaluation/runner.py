@@ -4,8 +4,8 @@ Every episode's randomness comes from ``np.random.default_rng([seed, task index,
 policy's ``reset``; the environment itself is deterministic on a given task. Results are sorted by
 (method, task, repeat) before writing, so the same seed gives the same CSV whatever the number of workers.
 
-A method is a name: ``ours:RUN`` (the trained DRQN in run folder RUN, :mod:`avos.evaluation.agent`) or a
-baseline of :func:`avos.baselines.make_policy`. Methods whose moves are random run each task
+A method is an id (:mod:`avos.policy`) that the registry (:mod:`avos.evaluation.methods`) builds: ``ours:RUN``,
+the agent trained in run folder RUN, or a baseline. Methods whose moves are random run each task
 ``repeats_random`` times.
 """
 
@@ -25,6 +25,7 @@ from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS
 from avos.env import EnvConfig, SearchEnv, SearchTables, Task, load_tables
 from avos.env.tasks import task_scans
+from avos.evaluation.methods import PolicyFactory, make_method
 from avos.fileio import write_text_atomic
 from avos.parallel import run_units
 from avos.store import RERUN, open_store
@@ -33,55 +34,6 @@ RANDOM_METHODS = ("random", "random-threshold", "random-unvisited")
 CONFIDENCE_STEPS = 10  # the target's top-box confidence is recorded at the start and after each of these
 CONFIDENCE_COLUMNS = tuple(f"conf_{t}" for t in range(CONFIDENCE_STEPS + 1))
 AGENT_BATCH = 256  # search episodes a batched policy plays at once (one forward pass of this batch a step)
-
-# (method name, the tables it runs on) -> a policy with reset / act / wants_to_declare
-PolicyFactory = Callable[[str, SearchTables], object]
-
-
-@dataclass(frozen=True)
-class MethodFactory:
-    """Builds the policy of a method name: ``ours:RUN`` or a baseline name; an unknown name lists the names.
-
-    ``baselines`` is the baselines' config (threshold, voxel size, AIC weights, ...); None: the defaults.
-    """
-
-    baselines: object | None = None
-
-    def __call__(self, name: str, tables: SearchTables):
-        if name.startswith("ours:"):
-            from avos.evaluation.agent import DrqnPolicy
-
-            return DrqnPolicy(Path(name.removeprefix("ours:")), tables)
-        from avos.baselines import make_policy
-
-        try:
-            return make_policy(name, policy_context(tables, self.baselines))
-        except AvosError as exc:
-            if not str(exc).startswith("unknown method"):
-                raise
-            raise AvosError(f"{str(exc).removesuffix('.')}, or ours:RUN for the agent trained in RUN.") from None
-
-
-make_method = MethodFactory()
-
-
-def factory_settings(factory) -> dict | None:
-    """The baselines' resolved config of a :class:`MethodFactory`, for the summary (None for others)."""
-    if not isinstance(factory, MethodFactory):
-        return None
-    from avos.baselines import BaselinesConfig
-
-    return (factory.baselines or BaselinesConfig()).model_dump(mode="json")
-
-
-def policy_context(tables: SearchTables, config=None):
-    """What baselines may need: the store, its world (from ``store.json``'s ``world``, when it exists)."""
-    from avos.baselines import BaselinesConfig, PolicyContext
-    from avos.dataset import open_world
-
-    world_path = tables.store_info.get("world")
-    world = open_world(world_path) if world_path and Path(world_path).is_dir() else None
-    return PolicyContext(store=open_store(tables.store_path), world=world, config=config or BaselinesConfig())
 
 
 def scan_groups(store_info: dict) -> dict[str, tuple[str, str]]:
@@ -94,15 +46,12 @@ def scan_groups(store_info: dict) -> dict[str, tuple[str, str]]:
     return groups
 
 
-def check_tasks(store, tasks: Sequence[Task], where: str = "task list") -> SearchTables:
-    """Load the scans of ``tasks`` from ``store`` (a path or tables); an unknown scan, object or start image
+def check_tasks(store: str | Path, tasks: Sequence[Task], where: str = "task list") -> SearchTables:
+    """Load the scans of ``tasks`` from the store folder ``store``; an unknown scan, object or start image
     is an error naming the row (1-based, counting tasks)."""
     if not tasks:
         raise AvosError(f"{where}: no tasks; give at least one scene,object,start_image row.")
-    if isinstance(store, SearchTables):
-        available = set(store.scans)
-    else:
-        available = set(open_store(store).scan_names())
+    available = set(open_store(store).scan_names())
     for k, task in enumerate(tasks, start=1):
         if task.scan not in available:
             raise AvosError(
@@ -171,12 +120,12 @@ def episode_columns(record: dict) -> dict:
 class EpisodeJob:
     """What every worker needs to run episodes of one method.
 
-    ``store`` is a store folder (or loaded tables when running in this process); ``episode`` a top-level
-    function ``(env, policy, task, rng, extra) -> record`` and ``extras`` one value per task passed to it.
+    ``store`` is the store folder (a worker loads the tasks' scans once); ``episode`` a top-level function
+    ``(env, policy, task, rng, extra) -> record`` and ``extras`` one value per task passed to it.
     ``batched``: the policy plays search episodes many at once (its ``search_episodes``), not one by one.
     """
 
-    store: Path | SearchTables
+    store: Path
     tasks: tuple[Task, ...]
     method: str
     seed: int
@@ -192,17 +141,21 @@ class EpisodeJob:
 _CACHE: dict = {"key": None, "tables": None, "policies": {}}
 
 
+def _cache_key(store: Path, tasks: Sequence[Task], factory: PolicyFactory) -> tuple:
+    return str(store), tuple(task_scans(tasks)), factory
+
+
 def _cached(job: EpisodeJob) -> tuple[SearchTables, dict]:
-    if isinstance(job.store, SearchTables):
-        key = (job.store, job.factory)  # holding the tables keeps their identity unique
-    else:
-        key = (str(job.store), tuple(task_scans(job.tasks)), job.factory)
-    if _CACHE["key"] != key:
-        tables = job.store
-        if not isinstance(tables, SearchTables):  # the parent has verified the checksums
-            tables = load_tables(job.store, list(key[1]), EnvConfig(verify_checksums=False))
+    key = _cache_key(job.store, job.tasks, job.factory)
+    if _CACHE["key"] != key:  # the parent has verified the checksums
+        tables = load_tables(job.store, list(key[1]), EnvConfig(verify_checksums=False))
         _CACHE.update(key=key, tables=tables, policies={})
     return _CACHE["tables"], _CACHE["policies"]
+
+
+def share_tables(tables: SearchTables, tasks: Sequence[Task], factory: PolicyFactory) -> None:
+    """Let this process's episodes of ``tasks`` run on ``tables`` (loaded already) instead of loading them again."""
+    _CACHE.update(key=_cache_key(tables.path, tasks, factory), tables=tables, policies={})
 
 
 def policy_for(job: EpisodeJob):
@@ -259,10 +212,13 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
     do not depend on the number of workers, so neither do the results.
     """
     tables = run.tables
-    store = tables if run.workers <= 1 else tables.store_path
+    if run.workers <= 1:
+        share_tables(tables, run.tasks, run.factory)
     jobs, units = {}, []
     for method in run.methods:
-        job = EpisodeJob(store, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras)
+        job = EpisodeJob(
+            tables.path, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras
+        )
         # unknown names and unloadable runs fail here, before any work starts
         policy = policy_for(job) if run.workers <= 1 else run.factory(method, tables)
         batched = run.batched and run.episode is search_episode and hasattr(policy, "search_episodes")
@@ -273,8 +229,8 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
         pairs = [(k, r) for k in range(len(run.tasks)) for r in range(repeats_of(method, run.repeats_random))]
         size = AGENT_BATCH if jobs[method].batched else chunk
         units += [(jobs[method], pairs[i : i + size]) for i in range(0, len(pairs), size)]
-    groups = scan_groups(tables.store_info)
-    proposals = str(tables.store_info.get("proposals", ""))
+    groups = scan_groups(tables.info)
+    proposals = str(tables.info.get("proposals", ""))
     results: list[tuple[int, list[dict]]] = []
     done = 0
     for i, records in run_units(run_chunk, units, workers=run.workers):

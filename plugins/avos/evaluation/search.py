@@ -7,17 +7,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from avos.env import Task
+from avos.evaluation.methods import factory_settings, make_method
 from avos.evaluation.metrics import INTERVALS, grouped
-from avos.evaluation.names import expand_seeds
-from avos.evaluation.runner import (
-    EpisodeRun,
-    check_tasks,
-    factory_settings,
-    make_method,
-    run_episodes,
-    write_csv,
-)
-from avos.fileio import write_json_atomic
+from avos.evaluation.runner import EpisodeRun, check_tasks, run_episodes, write_csv
+from avos.evaluation.summary import EvaluationSummary
+from avos.policy import expand_seeds
 
 
 def summarize_search(rows: Sequence[dict], methods: Sequence[str]) -> dict:
@@ -44,13 +38,13 @@ def evaluate_search(
     where: str = "task list",
     on_progress: Callable[[int, int], None] | None = None,
     batched: bool = True,
-) -> dict:
+) -> EvaluationSummary:
     """Run the search protocol and write ``out/episodes.csv`` and ``out/summary.json``; returns the summary.
 
     Parameters
     ----------
     store
-        The feature store folder (or loaded tables, with ``workers=1``).
+        The feature store folder.
     tasks, where
         The task list and its name for error messages (bad rows are refused before any episode runs).
     methods
@@ -71,17 +65,9 @@ def evaluate_search(
     rows = run_episodes(run)
     out = Path(out)
     write_csv(out / "episodes.csv", rows)
-    summary = {
-        "protocol": "search",
-        "store": str(tables.store_path),
-        "proposals": tables.store_info.get("proposals"),
-        "seed": seed,
-        "budget": budget,
-        "repeats_random": repeats_random,
-        "tasks": len(tasks),
-        "baselines_config": factory_settings(factory),
-        "intervals": INTERVALS,
-        "methods": summarize_search(rows, methods),
-    }
-    write_json_atomic(out / "summary.json", summary)
+    summary = EvaluationSummary(
+        "search", str(tables.path), tables.info.get("proposals"), seed, budget, repeats_random, len(tasks),
+        baselines_config=factory_settings(factory), intervals=INTERVALS, methods=summarize_search(rows, methods),
+    )  # fmt: skip
+    summary.write(out / "summary.json")
     return summary

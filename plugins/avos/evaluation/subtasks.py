@@ -16,6 +16,7 @@ where the paper has a figure, a PNG.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,30 +24,27 @@ import numpy as np
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
-from avos.evaluation.metrics import wilson_interval
-from avos.evaluation.names import expand_seeds, is_agent, method_label
+from avos.evaluation.methods import factory_settings, make_method
+from avos.evaluation.names import method_label
 from avos.evaluation.runner import (
     CONFIDENCE_COLUMNS,
     CONFIDENCE_STEPS,
     EpisodeRun,
     check_tasks,
-    factory_settings,
-    make_method,
     run_episodes,
     scan_groups,
     write_csv,
 )
-from avos.fileio import write_json_atomic, write_png_atomic
+from avos.evaluation.summary import EvaluationSummary, Rate
+from avos.fileio import write_png_atomic
+from avos.policy import expand_seeds, parse_method
 
-KINDS = ("exploration", "approaching", "termination")
 APPROACH_BELOW = 0.5  # Fig. 5 averages the tasks whose initial confidence is below this
 
 
 def rate(rows: Sequence[dict], key: str = "success") -> dict:
-    """Share of ``rows`` whose ``key`` is true, with its Wilson 95% interval."""
-    n, k = len(rows), sum(bool(r[key]) for r in rows)
-    lo, hi = wilson_interval(k, n)
-    return {"episodes": n, "success_rate": k / n if n else None, "ci": [lo, hi] if n else [None, None]}
+    """Share of ``rows`` whose ``key`` is true, with its Wilson 95% interval (a :class:`Rate`'s JSON)."""
+    return Rate.of(sum(bool(r[key]) for r in rows), len(rows)).to_json()
 
 
 # -- exploration ---------------------------------------------------------------------------------------
@@ -184,75 +182,6 @@ def summarize_termination(rows: Sequence[dict], methods: Sequence[str]) -> dict:
     }
 
 
-# -- the command ---------------------------------------------------------------------------------------
-def evaluate_subtask(
-    kind: str,
-    store,
-    tasks: Sequence[Task],
-    methods: Sequence[str],
-    out: Path,
-    seed: int = 0,
-    repeats_random: int = 10,
-    workers: int = 1,
-    budget: int = 125,
-    factory=make_method,
-    where: str = "task list",
-    on_progress: Callable[[int, int], None] | None = None,
-    scenario: str | None = None,
-) -> dict:
-    """Run subtask ``kind`` (exploration, approaching, termination); write its CSV, summary and plot.
-
-    Parameters are those of :func:`avos.evaluation.search.evaluate_search`; ``budget`` is the exploration
-    episode length (approaching always runs 10 actions, termination until the oracle stops). ``scenario``
-    (a split of the store, e.g. ``test_arrangement``, where the paper runs its subtasks) keeps only the
-    tasks in that split's scans; None keeps all.
-    """
-    if kind not in KINDS:
-        raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
-    methods = expand_seeds(methods)
-    tables = check_tasks(store, tasks, where)
-    if scenario is not None:
-        groups = scan_groups(tables.store_info)
-        if scenario not in tables.store_info.get("splits", {}):
-            splits = ", ".join(tables.store_info.get("splits", {})) or "none"
-            raise AvosError(f"{tables.store_path}: no split {scenario!r} in store.json; use one of {splits}.")
-        tasks = [t for t in tasks if groups.get(t.scan, ("", ""))[0] == scenario]
-        if not tasks:
-            raise AvosError(f"{where}: no task is in a scan of {scenario}; give that scenario's tasks.")
-    run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
-                     on_progress=on_progress)  # fmt: skip
-    if kind == "approaching":
-        run.budget = CONFIDENCE_STEPS
-    if kind == "termination":
-        run.tasks, visible = swap_targets(tables, tasks, seed)
-        run.episode, run.extras = termination_episode, tuple(visible)
-    rows = run_episodes(run)
-    out = Path(out)
-    write_csv(out / "episodes.csv", rows)
-    if kind == "exploration":
-        results = summarize_exploration(rows, methods, budget)
-        plot_exploration(results, out / "fig4_exploration.png")
-    elif kind == "approaching":
-        results = summarize_approaching(rows, methods)
-        plot_approaching(results, out / "fig5_approaching.png")
-    else:
-        results = summarize_termination(rows, methods)
-    summary = {
-        "protocol": kind,
-        "store": str(tables.store_path),
-        "proposals": tables.store_info.get("proposals"),
-        "seed": seed,
-        "budget": run.budget,
-        "repeats_random": repeats_random,
-        "scenario": scenario,
-        "tasks": len(tasks),
-        "baselines_config": factory_settings(factory),
-        "methods": results,
-    }
-    write_json_atomic(out / "summary.json", summary)
-    return summary
-
-
 # -- plots ---------------------------------------------------------------------------------------------
 def _difficulties(rows: Sequence[dict]) -> list[str]:
     order = {"simple": 0, "medium": 1, "hard": 2}
@@ -302,7 +231,7 @@ def plot_approaching(results: dict, path: Path, labels: dict[str, str] | None = 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     steps = np.arange(CONFIDENCE_STEPS + 1)
     for method, parts in results.items():
-        for part in ("successful", "unsuccessful") if is_agent(method) else ("all",):
+        for part in ("successful", "unsuccessful") if parse_method(method).is_agent else ("all",):
             curve = parts[part]["mean_confidence"]
             if curve is not None:
                 label = names[method] if part == "all" else f"{names[method]} ({part})"
@@ -312,3 +241,87 @@ def plot_approaching(results: dict, path: Path, labels: dict[str, str] | None = 
     ax.legend(fontsize=8)
     write_png_atomic(path, fig)
     plt.close(fig)
+
+
+# -- the command ---------------------------------------------------------------------------------------
+def _approaching_run(run: EpisodeRun, tables: SearchTables, seed: int) -> None:
+    run.budget = CONFIDENCE_STEPS
+
+
+def _termination_run(run: EpisodeRun, tables: SearchTables, seed: int) -> None:
+    run.tasks, visible = swap_targets(tables, run.tasks, seed)
+    run.episode, run.extras = termination_episode, tuple(visible)
+
+
+@dataclass(frozen=True)
+class Subtask:
+    """How a subtask protocol runs and what it writes.
+
+    ``prepare(run, tables, seed)`` turns the search episodes of ``run`` into the protocol's; ``summarize(rows,
+    methods, budget)`` gives the summary's per-method results; ``plot(results, path)`` draws ``figure``.
+    """
+
+    summarize: Callable[[Sequence[dict], Sequence[str], int], dict]
+    prepare: Callable[[EpisodeRun, SearchTables, int], None] | None = None
+    plot: Callable[[dict, Path], None] | None = None
+    figure: str | None = None
+
+
+SUBTASKS = {
+    "exploration": Subtask(summarize_exploration, plot=plot_exploration, figure="fig4_exploration.png"),
+    "approaching": Subtask(lambda rows, methods, budget: summarize_approaching(rows, methods), _approaching_run,
+                           plot_approaching, "fig5_approaching.png"),
+    "termination": Subtask(lambda rows, methods, budget: summarize_termination(rows, methods), _termination_run),
+}  # fmt: skip
+KINDS = tuple(SUBTASKS)
+
+
+def evaluate_subtask(
+    kind: str,
+    store,
+    tasks: Sequence[Task],
+    methods: Sequence[str],
+    out: Path,
+    seed: int = 0,
+    repeats_random: int = 10,
+    workers: int = 1,
+    budget: int = 125,
+    factory=make_method,
+    where: str = "task list",
+    on_progress: Callable[[int, int], None] | None = None,
+    scenario: str | None = None,
+) -> EvaluationSummary:
+    """Run subtask ``kind`` (exploration, approaching, termination); write its CSV, summary and plot.
+
+    Parameters are those of :func:`avos.evaluation.search.evaluate_search`; ``budget`` is the exploration
+    episode length (approaching always runs 10 actions, termination until the oracle stops). ``scenario``
+    (a split of the store, e.g. ``test_arrangement``, where the paper runs its subtasks) keeps only the
+    tasks in that split's scans; None keeps all.
+    """
+    if kind not in SUBTASKS:
+        raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
+    protocol = SUBTASKS[kind]
+    methods = expand_seeds(methods)
+    tables = check_tasks(store, tasks, where)
+    if scenario is not None:
+        groups = scan_groups(tables.info)
+        tables.split_scans(scenario)  # an unknown split is an error naming the splits
+        tasks = [t for t in tasks if groups.get(t.scan, ("", ""))[0] == scenario]
+        if not tasks:
+            raise AvosError(f"{where}: no task is in a scan of {scenario}; give that scenario's tasks.")
+    run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
+                     on_progress=on_progress)  # fmt: skip
+    if protocol.prepare is not None:
+        protocol.prepare(run, tables, seed)
+    rows = run_episodes(run)
+    out = Path(out)
+    write_csv(out / "episodes.csv", rows)
+    results = protocol.summarize(rows, methods, budget)
+    if protocol.plot is not None:
+        protocol.plot(results, out / protocol.figure)
+    summary = EvaluationSummary(
+        kind, str(tables.path), tables.info.get("proposals"), seed, run.budget, repeats_random, len(tasks),
+        baselines_config=factory_settings(factory), scenario=scenario, methods=results,
+    )  # fmt: skip
+    summary.write(out / "summary.json")
+    return summary

@@ -10,13 +10,12 @@ import io
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, group_matrix, target_rows
-from avos.dataset.world import World
-from avos.env.tables import SearchTables
+from avos.dataset.instances import INSTANCE_IDS
 from avos.env.tasks import Task, check_objects
 from avos.fileio import write_text_atomic
 
@@ -59,8 +58,17 @@ def write_tasks(path: str | os.PathLike, tasks: Sequence[Task]) -> None:
     write_text_atomic(path, out.getvalue())
 
 
+class TaskSource(Protocol):
+    """What task lists are drawn from: loaded tables (:class:`~avos.env.tables.SearchTables`) or an AVD world
+    (:class:`~avos.dataset.world.World`); both give the same lists."""
+
+    def scan_in_view(self, scan: str) -> tuple[list[str], np.ndarray]: ...
+
+    def scan_targets(self, scan: str, in_view: np.ndarray) -> np.ndarray: ...
+
+
 def make_tasks(
-    tables: SearchTables | World,
+    source: TaskSource,
     scans: Sequence[str],
     objects: Sequence[str],
     starts_per_pair: int,
@@ -71,12 +79,12 @@ def make_tasks(
 
     Parameters
     ----------
-    tables
+    source
         The loaded store or an AVD world: both give the same list. A scan's targets are its present
         instances (``present_instance_names.txt``) in view somewhere in it; its ``in_view`` (or the world's
         ground-truth boxes) decides which images show them.
     scans, objects
-        Scan names (loaded in ``tables``) and instance names, in the order the tasks are listed.
+        Scan names (of ``source``) and instance names, in the order the tasks are listed.
     starts_per_pair
         Start images per pair: 100 for the search protocol, 50 for approaching (docs/task.md, "Baselines and
         evaluations"); drawn without replacement while the scan has enough candidate images.
@@ -89,8 +97,8 @@ def make_tasks(
     rows = [INSTANCE_IDS[name] - 1 for name in check_objects(objects)]
     tasks = []
     for scan in scans:
-        names, in_view = scan_in_view(tables, scan)
-        targets = scan_targets(tables, scan, in_view)
+        names, in_view = source.scan_in_view(scan)
+        targets = source.scan_targets(scan, in_view)
         for name, row in zip(objects, rows, strict=True):
             if row not in targets:
                 continue
@@ -99,23 +107,3 @@ def make_tasks(
             for i in rng.choice(candidates, starts_per_pair, replace=replace):
                 tasks.append(Task(scan, name, names[i]))
     return tasks
-
-
-def scan_targets(source: SearchTables | World, scan: str, in_view: np.ndarray) -> np.ndarray:
-    """The class rows a task in ``scan`` may target (its present instances in view somewhere), from a loaded
-    store or from an AVD world's present-instance list and ``in_view`` (:func:`scan_in_view`)."""
-    if isinstance(source, SearchTables):
-        return source.present_rows(source.scan_index(scan))
-    return target_rows(source.scan(scan).present_names, in_view)
-
-
-def scan_in_view(source: SearchTables | World, scan: str) -> tuple[list[str], np.ndarray]:
-    """A scan's image names and bool [n, 33] "a ground-truth box of the class's group is in view" (docs/task.md,
-    "The task"), from a loaded store or from an AVD world's boxes."""
-    if isinstance(source, World):
-        s = source.scan(scan)
-        members = group_matrix()[1:, :]  # [33, 34]: class row -> the ids that count as it
-        return list(s.image_names), (s.has_box.astype(np.int32) @ members.T.astype(np.int32)) > 0
-    s = source.scan_index(scan)
-    lo, hi = int(source.offsets[s]), int(source.offsets[s + 1])
-    return source.image_names[s], source.in_view[lo * NUM_INSTANCES : hi * NUM_INSTANCES].reshape(-1, NUM_INSTANCES)

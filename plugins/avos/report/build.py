@@ -15,9 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avos import AvosError
-from avos.evaluation.names import is_agent, method_label, method_order, seed_of
+from avos.evaluation.names import method_label, method_order
 from avos.evaluation.subtasks import plot_approaching, plot_exploration
 from avos.fileio import write_bytes_atomic, write_text_atomic
+from avos.policy import parse_method
 from avos.report.episodes import EpisodeChoice, choose_episode, png_bytes, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
 from avos.report.seeds import seeds_table
@@ -95,14 +96,15 @@ def inputs_table(outputs: Sequence[EvalOutput]) -> Table:
     for o in outputs:
         s = o.summary
         names = method_order(o.methods)
-        seeds = [found for m in o.methods if (found := seed_of(m)) is not None]  # kept out of method_order
-        labels = [method_label(m, names) for m in names] + [f"Ours (seed {k})" for _, k in seeds]
-        agents = [m for m in names if is_agent(m)] + [run for run, _ in seeds]
-        runs = ", ".join(dict.fromkeys(m.removeprefix("ours:") for m in agents)) or "–"
+        specs = [parse_method(m) for m in o.methods]
+        seeds = [spec for spec in specs if spec.seed is not None]  # kept out of method_order
+        labels = [method_label(m, names) for m in names] + [f"Ours (seed {spec.seed})" for spec in seeds]
+        agents = [spec for spec in map(parse_method, names) if spec.is_agent] + seeds
+        runs = ", ".join(dict.fromkeys(str(spec.run) for spec in agents)) or "–"
         rows.append(
             [Cell(o.protocol), Cell(proposal_label(o.proposals)),
-             Cell(scenario_label(s["scenario"]) if s.get("scenario") else "all"), Cell(str(s.get("store", "?"))),
-             Cell(str(s.get("tasks", "?"))), Cell(str(s.get("seed", "?"))),
+             Cell(scenario_label(s.scenario) if s.scenario else "all"), Cell(s.store),
+             Cell(str(s.tasks)), Cell(str(s.seed)),
              Cell(", ".join(labels)), Cell(runs)]
         )  # fmt: skip
     return Table(

@@ -20,9 +20,11 @@ from PIL import Image
 
 from avos import AvosError
 from avos.env import EnvConfig, SearchEnv, Task
-from avos.evaluation.names import is_agent, method_order
-from avos.evaluation.runner import check_tasks, make_method
+from avos.evaluation.methods import MethodFactory, make_method
+from avos.evaluation.names import method_order
+from avos.evaluation.runner import check_tasks
 from avos.fileio import write_bytes_atomic
+from avos.policy import parse_method
 from avos.report.inputs import EvalOutput
 
 GIF_WIDTH = 800  # frames are shrunk (from 960 px wide, text still readable) and thinned: the page inlines them
@@ -88,14 +90,14 @@ def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
     search = [o for o in outputs if o.protocol == "search"]
     if not search:
         raise AvosError("none of the inputs is an `avos eval` (search) output")
-    lead = next((o for o in search if any(is_agent(m) for m in o.methods)), search[0])
-    store = Path(lead.summary.get("store") or "(none)")
+    lead = next((o for o in search if any(parse_method(m).is_agent for m in o.methods)), search[0])
+    store = Path(lead.summary.store or "(none)")
     if not (store / "store.json").is_file():
         raise AvosError(f"{lead.folder / 'summary.json'}: its store {store} is not on disk")
     rows = _first_repeats(lead)
     if not rows:
         raise AvosError(f"{lead.csv}: no episodes; rerun `avos eval`.")
-    first = next((m for m in method_order(lead.methods) if is_agent(m)), next(iter(lead.methods)))
+    first = next((m for m in method_order(lead.methods) if parse_method(m).is_agent), next(iter(lead.methods)))
 
     def success(r: dict) -> bool:
         return r["success"] == "True"
@@ -110,7 +112,7 @@ def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
     pick = chosen[(len(chosen) - 1) // 2]  # a typical episode: the median length
     methods = list(lead.methods)
     for o in search:
-        if o is lead or o.proposals != lead.proposals or o.summary.get("store") != lead.summary.get("store"):
+        if o is lead or o.proposals != lead.proposals or o.summary.store != lead.summary.store:
             continue
         if o.csv is not None and any(_task_key(r) == _task_key(pick) for r in _first_repeats(o)):
             methods += [m for m in o.methods if m not in methods]
@@ -119,9 +121,9 @@ def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
         task=Task(pick["scan"], pick["object"], pick["start"]),
         index=int(pick["task"]),
         methods=tuple(method_order(methods)),
-        seed=int(lead.summary.get("seed", 0)),
-        budget=int(lead.summary.get("budget", 125)),
-        baselines=lead.summary.get("baselines_config"),
+        seed=lead.summary.seed,
+        budget=lead.summary.budget,
+        baselines=lead.summary.baselines_config,
     )
 
 
@@ -135,7 +137,6 @@ def _factory(choice: EpisodeChoice) -> tuple[Callable, list[str]]:
     from pydantic import ValidationError
 
     from avos.baselines import BaselinesConfig
-    from avos.evaluation.runner import MethodFactory
 
     try:
         return MethodFactory(BaselinesConfig.model_validate(choice.baselines)), []

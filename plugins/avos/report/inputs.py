@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avos import AvosError
+from avos.evaluation.summary import EvaluationSummary, is_evaluation
 
-PROTOCOLS = ("search", "exploration", "approaching", "termination")
 # paper order: RPN columns first, ground truth last
 PROPOSAL_LABELS = {"selective-search": "RPN (selective search)", "file": "Proposals file", "gt": "Ground truth"}
 SCENARIO_LABELS = {"test_arrangement": "New object arrangement", "test_apartment": "New apartment"}
@@ -27,19 +27,19 @@ class EvalOutput:
     """One evaluation's output folder: its summary and the CSV behind it (None when missing)."""
 
     folder: Path
-    summary: dict
+    summary: EvaluationSummary
 
     @property
     def protocol(self) -> str:
-        return self.summary["protocol"]
+        return self.summary.protocol
 
     @property
     def proposals(self) -> str:
-        return str(self.summary.get("proposals") or "unknown")
+        return str(self.summary.proposals or "unknown")
 
     @property
     def methods(self) -> dict:
-        return self.summary["methods"]
+        return self.summary.methods
 
     @property
     def csv(self) -> Path | None:
@@ -49,27 +49,14 @@ class EvalOutput:
 
 def read_output(path: Path) -> EvalOutput:
     """The evaluation whose summary is ``path``; a file that is not one is an error naming the key."""
-    try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise AvosError(f"{path}: not a readable JSON file ({exc}); rerun the evaluation that wrote it.") from None
-    if not isinstance(summary, dict) or summary.get("protocol") not in PROTOCOLS:
-        got = summary.get("protocol") if isinstance(summary, dict) else None
-        raise AvosError(
-            f"{path}: key 'protocol' is {got!r}, not one of {', '.join(PROTOCOLS)}; give the output folder of "
-            "`avos eval` or `avos eval-subtasks`."
-        )
-    if not isinstance(summary.get("methods"), dict) or not summary["methods"]:
-        raise AvosError(f"{path}: key 'methods' holds no results; rerun the evaluation that wrote it.")
-    return EvalOutput(path.parent, summary)
+    return EvalOutput(path.parent, EvaluationSummary.read(path))
 
 
 def _is_evaluation(path: Path) -> bool:
     try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
+        return is_evaluation(json.loads(path.read_text(encoding="utf-8")))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return False
-    return isinstance(summary, dict) and summary.get("protocol") in PROTOCOLS
 
 
 def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
@@ -125,7 +112,7 @@ class Results:
 
     @property
     def budgets(self) -> list:
-        return sorted({o.summary.get("budget") for o in self.sources}, key=str)
+        return sorted({o.summary.budget for o in self.sources}, key=str)
 
 
 def results_of(outputs: Sequence[EvalOutput], protocol: str) -> list[Results]:

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from avos.evaluation.names import same_agent, seed_of
+from avos.policy import parse_method
 from avos.report.tables import Cell, Table, fmt_rate
 from avos.report.verdict import BOOTSTRAP_DRAWS, EpisodeData
 
@@ -45,7 +45,9 @@ def seeds_bootstrap(success: np.ndarray, seed: int = 0) -> tuple[float, float] |
 
 def _seed_methods(agent: str, methods) -> dict[int, str]:
     """Seed number → method id of each ``ours:RUN/seed_K`` in ``methods`` that belongs to ``agent``'s run."""
-    return dict(sorted((s[1], m) for m in methods if (s := seed_of(m)) is not None and same_agent(s[0], agent)))
+    run = parse_method(agent)
+    specs = [parse_method(m) for m in methods]
+    return dict(sorted((s.seed, s.id) for s in specs if s.seed is not None and s.same_run(run)))
 
 
 def seeds_table(tables: Sequence[Table], data: EpisodeData | None = None) -> Table | None:

@@ -14,7 +14,9 @@ import html
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from avos.evaluation.names import is_agent, method_label, method_order
+from avos.evaluation.names import method_label, method_order
+from avos.evaluation.summary import Rate
+from avos.policy import parse_method
 from avos.report.inputs import (
     EvalOutput,
     Results,
@@ -87,9 +89,9 @@ def _half(ci) -> float | None:
     return (hi - lo) / 2
 
 
-def rate_cell(x: float | None, ci) -> Cell:
+def rate_cell(rate: Rate) -> Cell:
     """A success rate with ``± half-interval``."""
-    half = _half(ci)
+    x, half = rate.success_rate, _half(rate.success_rate_ci)
     text = fmt_rate(x) if half is None or x is None else f"{fmt_rate(x)} ± {fmt_rate(half)}"
     return Cell(text, None if x is None else round(x, 3))
 
@@ -127,7 +129,7 @@ def _rows(results: Sequence[Results]) -> list[tuple[str, dict[str, str]]]:
     type), else one row per run.
     """
     names = _methods(results)
-    ours = [m for m in names if is_agent(m)]
+    ours = [m for m in names if parse_method(m).is_agent]
     rows = []
     if all(sum(m in ours for m in r.methods) <= 1 for r in results):
         picks = {r.proposals: m for r in results for m in r.methods if m in ours}
@@ -135,7 +137,7 @@ def _rows(results: Sequence[Results]) -> list[tuple[str, dict[str, str]]]:
     else:
         rows += [(method_label(m, ours), {r.proposals: m for r in results if m in r.methods}) for m in ours]
     for m in names:
-        if not is_agent(m):
+        if not parse_method(m).is_agent:
             rows.append((method_label(m, names), {r.proposals: m for r in results if m in r.methods}))
     return rows
 
@@ -151,9 +153,9 @@ def contest(label: str, r: Results, rows, where: dict[str, str], rate_of) -> Con
     rates = {}
     for _, picks in rows:
         group = rate_of(_result(r, picks))
-        if group is not None and group.get("success_rate") is not None:
-            ci = group.get("success_rate_ci", group.get("ci"))
-            rates[picks[r.proposals]] = (group["success_rate"], ci)
+        rate = Rate.from_json(group) if group is not None else None
+        if rate is not None and rate.success_rate is not None:
+            rates[picks[r.proposals]] = (rate.success_rate, rate.success_rate_ci)
     return Contest(label, r, where, rates)
 
 
@@ -180,7 +182,7 @@ def search_cells(result: dict | None) -> list[Cell]:
     if result is None:
         return [Cell("–"), Cell("–")]
     return [
-        rate_cell(result["success_rate"], result["success_rate_ci"]),
+        rate_cell(Rate.from_json(result)),
         length_cell(result["mean_success_length"], result["mean_success_length_ci"]),
     ]
 
@@ -279,7 +281,7 @@ def table_three(outputs: Sequence[EvalOutput]) -> Table | None:
         cells = [Cell(label)]
         for r, group in columns:
             g = (_result(r, picks) or {}).get(group)
-            cells.append(rate_cell(g["success_rate"], g["ci"]) if g else Cell("–"))
+            cells.append(rate_cell(Rate.from_json(g)) if g else Cell("–"))
         rows.append(cells)
     budgets = sorted({b for r in explore for b in r.budgets}, key=str)
     return Table(
@@ -307,7 +309,7 @@ def table_four(outputs: Sequence[EvalOutput]) -> Table | None:
         cells = []
         for _, picks in methods:
             result = _result(r, picks)
-            cells.append(rate_cell(result["all"]["success_rate"], result["all"]["ci"]) if result else Cell("–"))
+            cells.append(rate_cell(Rate.from_json(result["all"])) if result else Cell("–"))
         rows.append([Cell(proposal_label(r.proposals))] + bold_best(cells))
     return Table(
         key="table4",
@@ -335,7 +337,7 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
             if method is None:
                 continue
             result = r.methods[method]
-            parts = ("all", "successful", "unsuccessful") if is_agent(method) else ("all",)
+            parts = ("all", "successful", "unsuccessful") if parse_method(method).is_agent else ("all",)
             for part in parts:
                 p = result[part]
                 curve = p["mean_confidence"] or [None]

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from avos.evaluation.names import is_agent, method_label
+from avos.evaluation.names import method_label
+from avos.policy import parse_method
 from avos.report.tables import Contest, Table, fmt_rate
 
 BOOTSTRAP_DRAWS = 2000
@@ -115,7 +116,7 @@ class EpisodeData:
             rows = [r for r in self.rows(source.csv) if r.get("method") == method]
             if not rows or "task" not in rows[0]:
                 return None
-            budget = int(source.summary.get("budget") or 0)
+            budget = source.summary.budget
             outcomes: dict[tuple, list[bool]] = {}
             for r in rows:
                 if all(r.get(k) == v for k, v in contest.where.items()):
@@ -136,14 +137,14 @@ def succeeded(row: dict, protocol: str, budget: int) -> bool:
 def compare(contest: Contest, data: EpisodeData) -> list[Difference]:
     """Each agent of the contest against each baseline: the best one first (the first in the paper's order when
     tied), then the others in the paper's order."""
-    baselines = {m: r for m, r in contest.rates.items() if not is_agent(m)}
+    baselines = {m: r for m, r in contest.rates.items() if not parse_method(m).is_agent}
     if not baselines:
         return []
     best = max(baselines, key=lambda m: baselines[m][0])  # dicts keep the paper's order: ties go to the first
     names = list(contest.rates)
     out = []
     for agent, (rate, ci) in contest.rates.items():
-        if not is_agent(agent):
+        if not parse_method(agent).is_agent:
             continue
         mine = data.per_task(contest, agent)
         for baseline in [best, *(m for m in baselines if m != best)]:
