@@ -294,6 +294,14 @@ def test_missing_scan_and_unknown_split_are_refused(store):
         SearchEnv(load_tables(store))
 
 
+def test_an_env_over_tables_without_its_scans_says_how_to_load_them(store):
+    tables = load_tables(store, [OTHER])  # the test scan only
+    with pytest.raises(AvosError, match=f"scan '{SCAN}' is not loaded .*load_tables"):
+        SearchEnv(tables, split="train")
+    with pytest.raises(AvosError, match="built with proposals='gt' but the environment expects 'rpn'"):
+        SearchEnv(tables, split="test", config=EnvConfig(proposals="rpn"))  # the tables' store is checked too
+
+
 @pytest.mark.parametrize(
     ("task", "message"),
     [
