@@ -8,7 +8,8 @@ from pathlib import Path
 
 import typer
 from avos import AvosError
-from avos.training import plot_learning_curve, plot_validation_curves, train
+from avos.drawing.plots import plot_learning_curve, plot_validation_curves
+from avos.training import read_curve, run_curves, train
 from rich.table import Table
 
 from avos_cli import CONFIGS
@@ -67,11 +68,11 @@ def curve_command(
     if x not in ("minutes", "steps"):
         raise typer.BadParameter(f"--x {x!r}: use 'minutes' or 'steps'.")
     if out is not None:
-        plot_validation_curves(runs, out, x)
+        plot_validation_curves(run_curves(runs), out, x)
         console.print(f"Wrote [bold]{out}[/]")
         return
     for curve in curves:
-        plot_learning_curve(curve, curve.with_suffix(".png"))
+        plot_learning_curve(read_curve(curve), curve.with_suffix(".png"))
         console.print(f"Wrote [bold]{curve.with_suffix('.png')}[/]")
 
 

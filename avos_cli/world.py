@@ -9,13 +9,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
 import typer
 from avos.dataset import open_world
-from avos.dataset.stats import by_difficulty, scan_stats
-from avos.fileio import write_bytes_atomic, write_json_atomic
-from avos.report.sheets import contact_sheet
-from avos.report.topdown import scan_map
+from avos.dataset.world_stats import write_world_stats
 from avos.synthetic.world import PRESETS, make_world, world_specs
 
 from avos_cli.console import console, number_table, progress
@@ -55,26 +51,16 @@ def world_stats_command(
     w.require_scans()
     out = out or world / "stats"
     console.print(f"World statistics of [bold]{world}[/] into [bold]{out}[/]")
-    rows = []
-    difficulty = {s: w.difficulty(s) for s in w.scan_names}
     with progress() as bar:
         task = bar.add_task("scans", total=len(w.scan_names), status="")
-        for name in w.scan_names:
-            scan = w.scan(name)
-            rows.append(scan_stats(scan, tasks, seed))
-            ok, png = cv2.imencode(".png", scan_map(scan)[..., ::-1])
-            write_bytes_atomic(out / f"map_{name}.png", png.tobytes())
-            bar.update(task, advance=1, status=name)
-    summary = by_difficulty(rows, difficulty)
-    write_json_atomic(out / "stats.json", {"scans": rows, "by_difficulty": summary})
-    ok, png = cv2.imencode(".png", contact_sheet(w, seed=seed)[..., ::-1])
-    write_bytes_atomic(out / "contact_sheet.png", png.tobytes())
+        stats = write_world_stats(w, out, tasks, seed, on_scan=lambda name: bar.update(task, advance=1, status=name))
+    rows, summary = stats["scans"], stats["by_difficulty"]
     table = number_table(
         "scans",
         ("scan", "difficulty", "images", "positions", "boxes/img", "no box", "no depth", "360° turn", "walk 125"),
     )
     for r in rows:
-        table.add_row(r["scan"], difficulty[r["scan"]], str(r["images"]), str(r["positions"]),
+        table.add_row(r["scan"], w.difficulty(r["scan"]), str(r["images"]), str(r["positions"]),
                       f"{r['boxes_per_image']:.2f}", f"{r['share_without_box']:.2f}",
                       f"{r['share_without_depth']:.3f}", f"{r['turn_360']:.2f}",
                       f"{r['random_walk_125']:.2f}")  # fmt: skip

@@ -27,3 +27,21 @@ def tiny_world(tiny_world_path):
     from avos.dataset import open_world
 
     return open_world(tiny_world_path)
+
+
+@pytest.fixture
+def legends(monkeypatch):
+    """The legend texts of every figure :mod:`avos.drawing.plots` writes in the test (PNG name → texts); the
+    figures are still written."""
+    from pathlib import Path
+
+    import avos.drawing.plots as plots
+
+    found, save = {}, plots.save_figure
+
+    def capture(fig, path):
+        found[Path(path).name] = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts]
+        save(fig, path)
+
+    monkeypatch.setattr(plots, "save_figure", capture)
+    return found

@@ -269,16 +269,7 @@ def test_cli(outputs, tmp_path):
     assert result.exit_code == 2 and "no contact_sheet.png" in result.output
 
 
-def test_figure_legends_use_display_names(outputs, tmp_path, monkeypatch):
-    import avos.evaluation.subtasks as subtasks
-
-    legends, write = {}, subtasks.write_png_atomic
-
-    def capture(path, fig):
-        legends[Path(path).name] = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts]
-        write(path, fig)
-
-    monkeypatch.setattr(subtasks, "write_png_atomic", capture)
+def test_figure_legends_use_display_names(outputs, tmp_path, legends):
     build_report(outputs, tmp_path / "r", episodes=False)
     assert legends["fig4_exploration.png"] == ["Ours", "Rotating"]
     assert legends["fig5_approaching.png"] == ["Ours (successful)", "Ours (unsuccessful)", "AIC"]

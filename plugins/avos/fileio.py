@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import os
 import shutil
@@ -55,10 +54,3 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 def write_json_atomic(path: str | os.PathLike, obj: Any, indent: int | None = 1) -> None:
     """Write ``obj`` as JSON to ``path`` atomically (keys in insertion order, so output is reproducible)."""
     write_text_atomic(path, json.dumps(obj, indent=indent) + "\n")
-
-
-def write_png_atomic(path: str | os.PathLike, figure) -> None:
-    """Write a matplotlib figure as a PNG, atomically (a reader never sees half a picture)."""
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
-    write_bytes_atomic(path, buffer.getvalue())

@@ -29,10 +29,11 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
+from avos.drawing.plots import plot_learning_curve
 from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
-from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
+from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
 from avos.parallel import progress_channel, run_units
 from avos.store import open_store
 
@@ -332,7 +333,7 @@ def _append_curve(path: Path, steps, train_success, validation, loss, eps, minut
         w.writerow(
             [steps, f"{train_success:.4f}", f"{validation:.4f}", loss, f"{eps:.4f}", f"{minutes:.2f}", note or ""]
         )
-    plot_learning_curve(path, path.with_suffix(".png"))
+    plot_learning_curve(read_curve(path), path.with_suffix(".png"))
 
 
 def _last_curve_minutes(path: Path) -> float:
@@ -341,74 +342,26 @@ def _last_curve_minutes(path: Path) -> float:
     return float(rows[-1].get("minutes") or 0.0) if rows else 0.0
 
 
-def plot_learning_curve(curve_csv: Path, png: Path) -> None:
-    """Plot a run's ``curve.csv``: validation and training success (ε-greedy, last 100 episodes) per env step.
-
-    Parameters
-    ----------
-    curve_csv
-        The learning curve `avos train` writes in each seed folder.
-    png
-        The picture to write (atomically).
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = read_curve(curve_csv)
-    steps = [int(r["steps"]) for r in rows]
-    fig, ax = plt.subplots(figsize=(5.5, 3.4))
-    for column, label in (("validation_success", "validation (greedy, training scans)"),
-                          ("train_success", "training episodes (ε-greedy)")):  # fmt: skip
-        ax.plot(steps, [float(r[column]) for r in rows], marker="o", markersize=3, label=label)
-    ax.set(xlabel="environment steps", ylabel="success rate", ylim=(0, 1))
-    note = rows[-1].get("note") if rows else None
-    if note:  # the run has not learned yet: say so on the picture, as the progress line does
-        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", fontsize=8, color="0.3")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    write_png_atomic(png, fig)
-    plt.close(fig)
-
-
 def read_curve(curve_csv: Path) -> list[dict[str, str]]:
     """The rows of a seed's ``curve.csv``."""
     with open(curve_csv, newline="") as fh:
         return list(csv.DictReader(fh))
 
 
-def plot_validation_curves(runs: list[Path], png: Path, x: str = "minutes") -> None:
-    """One plot of the validation success of every seed of several runs, against wall-clock minutes or steps.
+def run_curves(runs: list[Path]) -> list[tuple[str, dict[str, list[dict[str, str]]]]]:
+    """Each run's name and its seeds' curves (``seed K`` → rows of ``seed_K/curve.csv``), for
+    :func:`avos.drawing.plots.plot_validation_curves`.
 
     Parameters
     ----------
     runs
-        Run folders of `avos train`; each seed is one line, coloured by run, labelled ``RUN seed K``.
-    png
-        The picture to write (atomically).
-    x
-        ``"minutes"`` (wall clock, validation included) or ``"steps"`` (environment steps).
+        Run folders of `avos train`.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for k, run in enumerate(runs):
-        for curve in sorted(Path(run).glob("seed_*/curve.csv")):
-            rows = read_curve(curve)
-            xs = [float(r[x] or "nan") for r in rows]
-            label = f"{Path(run).name} {curve.parent.name.replace('_', ' ')}"
-            ax.plot(xs, [float(r["validation_success"]) for r in rows], color=f"C{k}", marker="o", markersize=2,
-                    alpha=0.85, label=label)  # fmt: skip
-    xlabel = "wall-clock minutes (validation included)" if x == "minutes" else "environment steps"
-    ax.set(xlabel=xlabel, ylabel="validation success (greedy, training scans)", ylim=(0, 1))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    write_png_atomic(png, fig)
-    plt.close(fig)
+    seeds = [sorted(Path(run).glob("seed_*/curve.csv")) for run in runs]
+    return [
+        (Path(run).name, {c.parent.name.replace("_", " "): read_curve(c) for c in curves})
+        for run, curves in zip(runs, seeds, strict=True)
+    ]
 
 
 def save_checkpoint(model: BaseAlgorithm, run: Path) -> None:

@@ -17,8 +17,8 @@ import numpy as np
 from avos import AvosError
 from avos.dataset import open_world
 from avos.dataset.instances import INSTANCE_NAMES
+from avos.drawing.topdown import draw_topdown, read_layout
 from avos.env.tables import SearchTables
-from avos.report.topdown import draw_topdown, read_layout
 
 IMAGE_SIZE = (640, 360)  # width, height of the camera panel
 MAP_SIZE = (320, 360)

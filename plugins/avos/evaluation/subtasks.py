@@ -22,6 +22,7 @@ import numpy as np
 
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
+from avos.drawing.plots import plot_approaching, plot_exploration
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
 from avos.evaluation.metrics import wilson_interval
 from avos.evaluation.names import expand_seeds, is_agent, method_label
@@ -36,7 +37,7 @@ from avos.evaluation.runner import (
     scan_groups,
     write_csv,
 )
-from avos.fileio import write_json_atomic, write_png_atomic
+from avos.fileio import write_json_atomic
 
 KINDS = ("exploration", "approaching", "termination")
 APPROACH_BELOW = 0.5  # Fig. 5 averages the tasks whose initial confidence is below this
@@ -231,10 +232,11 @@ def evaluate_subtask(
     write_csv(out / "episodes.csv", rows)
     if kind == "exploration":
         results = summarize_exploration(rows, methods, budget)
-        plot_exploration(results, out / "fig4_exploration.png")
+        plot_exploration(results, out / "fig4_exploration.png", legend_labels(results))
     elif kind == "approaching":
         results = summarize_approaching(rows, methods)
-        plot_approaching(results, out / "fig5_approaching.png")
+        agents = [m for m in results if is_agent(m)]
+        plot_approaching(results, out / "fig5_approaching.png", legend_labels(results), agents)
     else:
         results = summarize_termination(rows, methods)
     summary = {
@@ -253,62 +255,12 @@ def evaluate_subtask(
     return summary
 
 
-# -- plots ---------------------------------------------------------------------------------------------
+# -- helpers -------------------------------------------------------------------------------------------
 def _difficulties(rows: Sequence[dict]) -> list[str]:
     order = {"simple": 0, "medium": 1, "hard": 2}
     return sorted({r["difficulty"] for r in rows if r["difficulty"]}, key=lambda d: (order.get(d, 3), d))
 
 
-def legend_labels(results: dict, labels: dict[str, str] | None = None) -> dict[str, str]:
-    """The legend text of each key of ``results``: ``labels``' where given, else its display name
-    (:func:`avos.evaluation.names.method_label`)."""
-    given = labels or {}
-    return {m: given.get(m) or method_label(m, list(results)) for m in results}
-
-
-def plot_exploration(results: dict, path: Path, labels: dict[str, str] | None = None) -> None:
-    """Fig. 4: exploration success against the number of actions, one panel per difficulty; the legend shows
-    :func:`legend_labels`."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = legend_labels(results, labels)
-    panels = list(dict.fromkeys(g for groups in results.values() for g in groups if g != "all")) or ["all"]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), sharey=True, squeeze=False)
-    for ax, panel in zip(axes[0], panels, strict=True):
-        for method, groups in results.items():
-            if panel in groups:
-                curve = groups[panel]["curve"]
-                ax.plot(np.arange(1, len(curve) + 1), curve, label=names[method])
-        ax.set(title=panel, xlabel="actions", ylim=(0, 1.02))
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("success (target in view)")
-    axes[0][-1].legend(fontsize=8, loc="lower right")
-    write_png_atomic(path, fig)
-    plt.close(fig)
-
-
-def plot_approaching(results: dict, path: Path, labels: dict[str, str] | None = None) -> None:
-    """Fig. 5: mean target confidence over 10 actions (initial confidence below 0.5); the agent's
-    successful and unsuccessful cases apart; the legend shows :func:`legend_labels`."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = legend_labels(results, labels)
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    steps = np.arange(CONFIDENCE_STEPS + 1)
-    for method, parts in results.items():
-        for part in ("successful", "unsuccessful") if is_agent(method) else ("all",):
-            curve = parts[part]["mean_confidence"]
-            if curve is not None:
-                label = names[method] if part == "all" else f"{names[method]} ({part})"
-                ax.plot(steps, curve, marker="o", markersize=3, label=label)
-    ax.set(xlabel="actions", ylabel="target confidence", ylim=(0, 1))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    write_png_atomic(path, fig)
-    plt.close(fig)
+def legend_labels(results: dict) -> dict[str, str]:
+    """The legend text of each method of ``results``: its display name (:func:`avos.evaluation.names.method_label`)."""
+    return {m: method_label(m, list(results)) for m in results}

@@ -1,13 +1,13 @@
-"""Pictures and reports: top-down maps, contact sheets, and ``avos report``.
+"""``avos report``: the Markdown and HTML report of evaluations.
 
 - :mod:`~avos.report.build`: :func:`~avos.report.build.build_report`, the Markdown and HTML report;
 - :mod:`~avos.report.inputs`: the evaluation output folders it reads (found by their summary.json);
 - :mod:`~avos.report.tables`: Tables I–IV (and the numbers of Fig. 5);
 - :mod:`~avos.report.verdict`: the opening verdict, the agent against the best baseline in each table cell;
-- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF;
-- :mod:`~avos.report.topdown`, :mod:`~avos.report.sheets`: top-down maps (with a legend) and contact sheets.
+- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF.
 
 Methods are shown by their display names (:mod:`avos.evaluation.names`) everywhere.
 
-Figs. 4 and 5 are drawn by the evaluation's own plot functions (:mod:`avos.evaluation.subtasks`).
+Figs. 4 and 5, the top-down map's legend and the world's pictures are drawn by :mod:`avos.drawing`, as the
+evaluation and ``avos world-stats`` draw them.
 """

@@ -15,14 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avos import AvosError
+from avos.drawing.plots import plot_approaching, plot_exploration
+from avos.drawing.topdown import legend_image
 from avos.evaluation.names import is_agent, method_label, method_order, seed_of
-from avos.evaluation.subtasks import plot_approaching, plot_exploration
 from avos.fileio import write_bytes_atomic, write_text_atomic
 from avos.report.episodes import EpisodeChoice, choose_episode, png_bytes, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
 from avos.report.seeds import seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
-from avos.report.topdown import legend_image
 from avos.report.verdict import verdicts
 
 INTRO = (
@@ -203,7 +203,7 @@ def report_blocks(outputs, out: Path, episodes, on_progress, world: Sequence[Pat
     if any(o.protocol == "approaching" for o in outputs):
         path = out / "fig5_approaching.png"
         results, labels = figure_results(outputs, "approaching")
-        plot_approaching(results, path, labels)
+        plot_approaching(results, path, labels, [m for m in results if is_agent(m)])
         figures.append(Block("image", path, "Fig. 5. Target classifier confidence as a function of the number of "
                                             "actions (tasks starting below 0.5)."))  # fmt: skip
     if figures:

@@ -2,7 +2,7 @@
 
 import cv2
 import numpy as np
-from avos.report.topdown import (
+from avos.drawing.topdown import (
     FONT,
     LABEL_SCALE,
     MAP_PIXELS_PER_METRE,

@@ -1,0 +1,144 @@
+"""The matplotlib figures: exploration success (Fig. 4), target confidence while approaching (Fig. 5) and
+learning curves. Each takes the numbers it draws (summary dicts, curve rows) and writes one PNG atomically."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Collection, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from avos.fileio import write_bytes_atomic
+
+
+def pyplot():
+    """:mod:`matplotlib.pyplot` on the Agg backend (files only: no display is needed or opened)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(figure, path: str | Path) -> None:
+    """Write ``figure`` as a PNG (120 dpi, cropped to its content) atomically, then close it."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
+    write_bytes_atomic(path, buffer.getvalue())
+    pyplot().close(figure)
+
+
+def plot_exploration(results: Mapping[str, dict], path: Path, labels: Mapping[str, str]) -> None:
+    """Fig. 4: exploration success against the number of actions, one panel per difficulty.
+
+    Parameters
+    ----------
+    results
+        Per method, per group (difficulty, or ``"all"``): ``{"curve": [success within 1, 2, ... actions]}``.
+    path
+        The PNG to write.
+    labels
+        The legend text of each key of ``results``.
+    """
+    plt = pyplot()
+    panels = list(dict.fromkeys(g for groups in results.values() for g in groups if g != "all")) or ["all"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), sharey=True, squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        for method, groups in results.items():
+            if panel in groups:
+                curve = groups[panel]["curve"]
+                ax.plot(np.arange(1, len(curve) + 1), curve, label=labels[method])
+        ax.set(title=panel, xlabel="actions", ylim=(0, 1.02))
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success (target in view)")
+    axes[0][-1].legend(fontsize=8, loc="lower right")
+    save_figure(fig, path)
+
+
+def plot_approaching(
+    results: Mapping[str, dict], path: Path, labels: Mapping[str, str], apart: Collection[str] = ()
+) -> None:
+    """Fig. 5: mean target confidence per action (tasks whose initial confidence is below 0.5).
+
+    Parameters
+    ----------
+    results
+        Per method, per part (``"all"``, ``"successful"``, ``"unsuccessful"``): ``{"mean_confidence": [conf
+        at 0, 1, ... actions] or None}``; a part without episodes (None) is not drawn.
+    path
+        The PNG to write.
+    labels
+        The legend text of each key of ``results``.
+    apart
+        The keys whose successful and unsuccessful episodes are drawn as two curves (the agent's); the others
+        draw all their episodes as one.
+    """
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for method, parts in results.items():
+        for part in ("successful", "unsuccessful") if method in apart else ("all",):
+            curve = parts[part]["mean_confidence"]
+            if curve is not None:
+                label = labels[method] if part == "all" else f"{labels[method]} ({part})"
+                ax.plot(np.arange(len(curve)), curve, marker="o", markersize=3, label=label)
+    ax.set(xlabel="actions", ylabel="target confidence", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, path)
+
+
+def plot_learning_curve(rows: Sequence[Mapping[str, str]], png: Path) -> None:
+    """One seed's learning curve: validation and training success (ε-greedy, last 100 episodes) per env step.
+
+    Parameters
+    ----------
+    rows
+        The rows of the seed's ``curve.csv`` (:func:`avos.training.read_curve`); the last row's ``note``, if
+        any, is written on the picture (the run has not learned yet).
+    png
+        The picture to write.
+    """
+    plt = pyplot()
+    steps = [int(r["steps"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    for column, label in (("validation_success", "validation (greedy, training scans)"),
+                          ("train_success", "training episodes (ε-greedy)")):  # fmt: skip
+        ax.plot(steps, [float(r[column]) for r in rows], marker="o", markersize=3, label=label)
+    ax.set(xlabel="environment steps", ylabel="success rate", ylim=(0, 1))
+    note = rows[-1].get("note") if rows else None
+    if note:  # the run has not learned yet: say so on the picture, as the progress line does
+        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", fontsize=8, color="0.3")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, png)
+
+
+def plot_validation_curves(
+    runs: Sequence[tuple[str, Mapping[str, Sequence[Mapping[str, str]]]]], png: Path, x: str = "minutes"
+) -> None:
+    """The validation success of every seed of several runs in one plot, against wall-clock minutes or steps.
+
+    Parameters
+    ----------
+    runs
+        Per run, its name and its seeds' curve rows (seed label → rows of ``curve.csv``); each seed is one line,
+        coloured by run, labelled ``RUN SEED``.
+    png
+        The picture to write.
+    x
+        ``"minutes"`` (wall clock, validation included) or ``"steps"`` (environment steps).
+    """
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, (run, seeds) in enumerate(runs):
+        for seed, rows in seeds.items():
+            xs = [float(r[x] or "nan") for r in rows]
+            ax.plot(xs, [float(r["validation_success"]) for r in rows], color=f"C{k}", marker="o", markersize=2,
+                    alpha=0.85, label=f"{run} {seed}")  # fmt: skip
+    xlabel = "wall-clock minutes (validation included)" if x == "minutes" else "environment steps"
+    ax.set(xlabel=xlabel, ylabel="validation success (greedy, training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    save_figure(fig, png)
