@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from avos import AvosError
+from avos.drawing.frames import GIF_FRAMES
 from avos.evaluation.metrics import mean_interval, wilson_interval
 from avos.evaluation.runner import CONFIDENCE_COLUMNS, write_csv
 from avos.evaluation.search import evaluate_search, summarize_search
 from avos.evaluation.subtasks import summarize_approaching, summarize_exploration, summarize_termination
 from avos.fileio import write_json_atomic
 from avos.report.build import build_report
-from avos.report.episodes import GIF_FRAMES, choose_episode, replay
+from avos.report.episodes import choose_episode, replay
 from avos.report.inputs import find_outputs
 from avos.report.seeds import seeds_bootstrap
 from avos.report.tables import fmt_rate

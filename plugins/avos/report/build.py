@@ -15,11 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from avos import AvosError
+from avos.drawing.frames import png_bytes
 from avos.drawing.plots import plot_approaching, plot_exploration
 from avos.drawing.topdown import legend_image
 from avos.evaluation.names import is_agent, method_label, method_order, seed_of
 from avos.fileio import write_bytes_atomic, write_text_atomic
-from avos.report.episodes import EpisodeChoice, choose_episode, png_bytes, replay, write_episode_files
+from avos.report.episodes import EpisodeChoice, choose_episode, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
 from avos.report.seeds import seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
