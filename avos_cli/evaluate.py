@@ -5,21 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from avos import AvosError
 from avos.baselines import BaselinesConfig
 from avos.config import load_config
 from avos.dataset import open_world
-from avos.dataset.instances import TEST_OBJECTS
-from avos.evaluation import make_tasks, read_tasks, write_tasks
+from avos.evaluation import read_tasks, write_tasks
 from avos.evaluation.runner import MethodFactory
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.subtasks import KINDS, evaluate_subtask
+from avos.evaluation.tasks import make_test_tasks
 
 from avos_cli.console import console, number_table, progress
-
-# starts per pair, target in view (docs/task.md, "Baselines and evaluations")
-TASK_KINDS = {"search": (100, False), "approach": (50, True)}
-TEST_SPLITS = ("test_arrangement", "test_apartment")
 
 
 def make_tasks_command(
@@ -30,14 +25,7 @@ def make_tasks_command(
     out: Path = typer.Option(..., "--out", help="Task list to write (scene,object,start_image CSV)."),
 ) -> None:
     """Write a test task list: starts per (test scan, test object present in it)."""
-    if kind not in TASK_KINDS:
-        raise AvosError(f"--kind {kind!r}: use search or approach.")
-    default_per_pair, in_view = TASK_KINDS[kind]
-    w = open_world(world)
-    scans = [scan for split in TEST_SPLITS for scan in w.split(split)]
-    if not scans:
-        raise AvosError(f"{world}: no test scans in its splits; give a world with test_arrangement/test_apartment.")
-    tasks = make_tasks(w, scans, TEST_OBJECTS, per_pair or default_per_pair, seed, target_in_view=in_view)
+    tasks, scans = make_test_tasks(open_world(world), kind, per_pair, seed)
     write_tasks(out, tasks)
     console.print(f"Wrote {len(tasks)} {kind} tasks over {len(scans)} test scans to [bold]{out}[/]")
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -42,7 +41,7 @@ def train_classifier(
         classifier = train_classifier(
             products or opened.root / "products", opened, out, seed, samples, epochs, report=report
         )
-    test_scans = opened.split("test_arrangement") + opened.split("test_apartment")
+    test_scans = opened.test_scans()
     accuracy = gt_crop_accuracy(classifier, opened, test_scans, eval_images or None)
     write_json_atomic(Path(f"{out}.eval.json"), {"test_scans": test_scans, "accuracy": accuracy})
     title = f"Top-1 on ground-truth crops of {', '.join(test_scans)} (chance {1 / 33:.3f})"
@@ -104,17 +103,12 @@ def bench_features(
 
     Run it on a tiny world for the tiny preset's figure and on a small world for the paper preset's (both 480×270).
     """
-    from avos.dataset.world import open_world
+    from avos.fileio import write_json_atomic
     from avos.perception.bench import bench_features as run
-    from avos.perception.bench import preset_image_counts, projected_seconds
+    from avos.perception.bench import projected_times
     from avos.perception.features import STAGES
 
     figures = run(str(world), str(classifier), images_per_scan=images_per_scan)
-    opened = open_world(world)
-    sizes = {f"this world ({world.name})": [len(opened.scan(s)) for s in opened.scan_names]}
-    camera = opened.scan(opened.scan_names[0]).intrinsics
-    presets = preset_image_counts(camera.width, camera.height)
-    sizes.update({f"{name} preset ({camera.width}×{camera.height})": n for name, n in presets.items()})
     table = Table(
         title=f"CPU ms per image on one core, {figures['images']} images "
         f"(models load in {figures['load_seconds']:.1f} s)"
@@ -135,17 +129,12 @@ def bench_features(
     projection.add_column("images", justify="right")
     for method in figures["methods"]:
         projection.add_column(method, justify="right")
-    figures["projected_seconds"] = {}
-    for name, scan_images in sizes.items():
-        seconds = {
-            m: projected_seconds(v["per_image"]["total"], scan_images, cores, figures["load_seconds"])
-            for m, v in figures["methods"].items()
-        }
-        figures["projected_seconds"][name] = {"images": sum(scan_images), **seconds}
-        projection.add_row(name, str(sum(scan_images)), *(_duration(s) for s in seconds.values()))
+    figures["projected_seconds"] = projected_times(figures, world, cores)
+    for name, row in figures["projected_seconds"].items():
+        projection.add_row(name, str(row["images"]), *(_duration(row[m]) for m in figures["methods"]))
     console.print(projection)
     if json_out:
-        json_out.write_text(json.dumps(figures, indent=1) + "\n")
+        write_json_atomic(json_out, figures)
 
 
 def _duration(seconds: float) -> str:

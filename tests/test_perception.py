@@ -350,3 +350,17 @@ def test_bench_features_times_every_stage(world_dir, classifier_file):
         assert result["per_image"]["total"] > 0 and result["per_image"]["view_embedding"] > 0
         assert ("recall_iou_0.5" in result) == (method != "gt")
     assert projected_seconds(0.1, [100, 10, 10], 2, 1.0) == 11.0  # the largest scan bounds the time
+
+
+def test_projected_times_cover_the_world_timed(world_dir):
+    from avos.perception.bench import projected_seconds, projected_times
+
+    world = open_world(world_dir)
+    images = [len(world.scan(s)) for s in world.scan_names]
+    figures = {"load_seconds": 2.0, "methods": {"gt": {"per_image": {"total": 0.5}}, "ss": {"per_image": {"total": 1}}}}
+    projected = projected_times(figures, world_dir, cores=2)
+    assert projected[f"this world ({world_dir.name})"] == {
+        "images": sum(images),
+        "gt": projected_seconds(0.5, images, 2, 2.0),
+        "ss": projected_seconds(1, images, 2, 2.0),
+    }

@@ -1,14 +1,17 @@
-"""Task lists (the 3-column CSV) and training task draws."""
+"""Task lists (the 3-column CSV), the test task lists of `avos make-tasks` and training task draws."""
+
+import dataclasses
 
 import numpy as np
 import pytest
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES, TRAINING_OBJECTS
+from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES, TEST_OBJECTS, TRAINING_OBJECTS
 from avos.env import Task, load_tables
 from avos.env.rules import EnvConfig
 from avos.env.synthetic import synthetic_scan_features, write_synthetic_store
 from avos.env.tasks import TrainingPool
 from avos.evaluation import make_tasks, read_tasks, write_tasks
+from avos.evaluation.tasks import make_test_tasks
 from avos.store import ARRAY_DTYPES, write_scan_features, write_store_info
 from avos.training import validation_tasks
 
@@ -150,3 +153,21 @@ def test_make_tasks_targets_present_instances_only(lookalike_tables):
     assert [t.target for t in tasks] == ["softsoap_white"] * 4 + ["red_cup"] * 4
     with pytest.raises(AvosError, match="shows any of the"):
         TrainingPool.build(lookalike_tables, ["Home_001_1"], ["softsoap_gold", "softsoap_clear"])
+
+
+@pytest.mark.parametrize("kind, per_pair", [("search", 2), ("approach", 1)])
+def test_test_tasks_are_drawn_in_the_test_scans_for_the_test_objects(tiny_world, kind, per_pair):
+    tasks, scans = make_test_tasks(tiny_world, kind, per_pair, seed=0)
+    assert scans == tiny_world.split("test_arrangement") + tiny_world.split("test_apartment") and scans
+    assert {t.scan for t in tasks} <= set(scans) and {t.target for t in tasks} <= set(TEST_OBJECTS)
+    expected = make_tasks(tiny_world, scans, TEST_OBJECTS, per_pair, 0, target_in_view=kind == "approach")
+    assert tasks == expected and make_test_tasks(tiny_world, kind, per_pair, seed=0)[0] == tasks
+
+
+def test_test_tasks_refuse_an_unknown_kind_and_a_world_without_test_scans(tiny_world):
+    with pytest.raises(AvosError, match=r"--kind 'walk': use search or approach\."):
+        make_test_tasks(tiny_world, "walk")
+    splits = {"train": tiny_world.splits["train"], "test_arrangement": {}, "test_apartment": {}}
+    train_only = dataclasses.replace(tiny_world, splits=splits)
+    with pytest.raises(AvosError, match="no test scans in its splits"):
+        make_test_tasks(train_only)

@@ -57,6 +57,10 @@ class World:
             self._scans[name] = load_scan(self.root / name)
         return self._scans[name]
 
+    def test_scans(self) -> list[str]:
+        """The scans of the test splits that this world holds: the new arrangements, then the new apartments."""
+        return [scan for split in SPLIT_NAMES[1:] for scan in self.split(split)]
+
     def split(self, split: str) -> list[str]:
         """The scans of ``split`` (train, test_arrangement or test_apartment) that this world holds."""
         if split not in self.splits:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, group_matrix, target_rows
+from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_matrix, target_rows
 from avos.dataset.world import World
 from avos.env.tables import SearchTables
 from avos.env.tasks import Task, check_objects
@@ -99,6 +99,47 @@ def make_tasks(
             for i in rng.choice(candidates, starts_per_pair, replace=replace):
                 tasks.append(Task(scan, name, names[i]))
     return tasks
+
+
+# starts per (scan, object) and whether they show the target (docs/task.md, "Baselines and evaluations")
+TASK_KINDS = {"search": (100, False), "approach": (50, True)}
+
+
+def make_test_tasks(
+    world: World, kind: str = "search", per_pair: int | None = None, seed: int = 0
+) -> tuple[list[Task], list[str]]:
+    """The test task list of ``avos make-tasks``: starts per (test scan, test object present in it).
+
+    Parameters
+    ----------
+    world
+        The AVD-format world; its test scans (:meth:`~avos.dataset.world.World.test_scans`) are used.
+    kind
+        ``search`` (random starts, 100 per pair by default) or ``approach`` (starts with the target in view, 50).
+    per_pair
+        Starts per pair instead of the kind's default.
+    seed
+        Fixes the draw.
+
+    Returns
+    -------
+    tasks, scans
+        The tasks (:func:`make_tasks` over the test objects) and the test scans they were drawn in.
+
+    Raises
+    ------
+    AvosError
+        For an unknown kind, or a world without test scans.
+    """
+    if kind not in TASK_KINDS:
+        raise AvosError(f"--kind {kind!r}: use search or approach.")
+    default_per_pair, in_view = TASK_KINDS[kind]
+    scans = world.test_scans()
+    if not scans:
+        raise AvosError(
+            f"{world.root}: no test scans in its splits; give a world with test_arrangement/test_apartment."
+        )
+    return make_tasks(world, scans, TEST_OBJECTS, per_pair or default_per_pair, seed, target_in_view=in_view), scans
 
 
 def scan_targets(source: SearchTables | World, scan: str, in_view: np.ndarray) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -90,3 +91,37 @@ def projected_seconds(per_image: float, scan_images: list[int], cores: int, load
     A scan is one work unit, so the largest scan bounds the time from below, however many cores there are.
     """
     return max(sum(scan_images) / cores, max(scan_images)) * per_image + load_seconds
+
+
+def projected_times(figures: dict, world_root: str | Path, cores: int) -> dict[str, dict]:
+    """Projected ``cache-features`` wall times on ``cores`` workers for the world timed and for the synthetic
+    presets of its resolution (:func:`preset_image_counts`).
+
+    Parameters
+    ----------
+    figures
+        :func:`bench_features`' result on ``world_root``.
+    world_root
+        The world timed.
+    cores
+        Workers the projection assumes.
+
+    Returns
+    -------
+    dict
+        Per world (``this world (NAME)``, ``PRESET preset (W×H)``): ``{"images": total, METHOD: seconds, ...}``
+        (:func:`projected_seconds` of each method's time per image).
+    """
+    world = open_world(world_root)
+    sizes = {f"this world ({Path(world_root).name})": [len(world.scan(s)) for s in world.scan_names]}
+    camera = world.scan(world.scan_names[0]).intrinsics
+    presets = preset_image_counts(camera.width, camera.height)
+    sizes.update({f"{name} preset ({camera.width}×{camera.height})": n for name, n in presets.items()})
+    return {
+        name: {"images": sum(images)}
+        | {
+            method: projected_seconds(v["per_image"]["total"], images, cores, figures["load_seconds"])
+            for method, v in figures["methods"].items()
+        }
+        for name, images in sizes.items()
+    }
