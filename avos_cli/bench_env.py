@@ -21,8 +21,7 @@ def bench_env(
 ) -> None:
     """Median steps/s of SearchEnv and of the batched SearchVecEnv, uniform random actions, one thread."""
     import torch
-    from avos.env.bench import bench_copy_floor, bench_search_env, bench_vec_env, machine
-    from avos.env.rules import EnvConfig
+    from avos.env.bench import bench_cases, machine
     from avos.env.synthetic import synthetic_tables
 
     torch.set_num_threads(1)
@@ -43,20 +42,7 @@ def bench_env(
         f"{len(tables.crops) - 1} crops; {repeats} repeats, uniform random actions over 7"
     )
     table = Table("environment", "observation", "episodes", "median steps/s", "per CPU-second", "all repeats")
-    cases = []
-    for dtype in kinds:
-        config = EnvConfig(embedding_dtype=dtype)
-        cases.append(("SearchEnv", dtype, 1, bench_search_env(tables, steps, repeats, config)))
-        for n in sizes:
-            cases.append(("SearchVecEnv", dtype, n, bench_vec_env(tables, n, max(steps // n, 100), repeats, config)))
-        if sizes:
-            n = max(sizes)
-            floor = bench_copy_floor(n, dim, max(steps // n, 100), repeats, config)
-            cases.append(("memory-copy ceiling", dtype, n, floor))
-    if index:
-        for n in sizes:
-            rate = bench_vec_env(tables, n, max(steps // n, 100), repeats, EnvConfig(), observation="index")
-            cases.append(("SearchVecEnv", "index", n, rate))
+    cases = bench_cases(tables, sizes, kinds, index, steps, repeats)
     for name, observation, n, rate in cases:
         row = [f"{rate.median:,.0f}", f"{rate.cpu_median:,.0f}", " ".join(f"{r:,.0f}" for r in rate.repeats)]
         table.add_row(name, observation, str(n), *row)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import platform
 import statistics
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -103,6 +104,54 @@ def bench_copy_floor(n_envs: int, dim: int, steps: int, repeats: int, config: En
 
     run()
     return _measure(run, n_envs, repeats)
+
+
+def bench_cases(
+    tables: SearchTables, episodes: Sequence[int], dtypes: Sequence[str], index: bool, steps: int, repeats: int
+) -> list[tuple[str, str, int, Rate]]:
+    """The matrix of ``avos bench env``: every environment, observation and batch size it times.
+
+    Parameters
+    ----------
+    tables
+        The store to step over (e.g. :func:`avos.env.synthetic.synthetic_tables`).
+    episodes
+        Batch sizes of :class:`SearchVecEnv`; the largest one also times the memory-copy ceiling
+        (:func:`bench_copy_floor`).
+    dtypes
+        Embedding observation dtypes (``float32``, ``float16``): each times :class:`SearchEnv` and the batched
+        env at every size.
+    index
+        Also time the batched env with index observations at every size.
+    steps
+        Episode-steps per repeat; a batched env of ``n`` episodes takes ``steps // n`` steps, at least 100.
+    repeats
+        Timed repeats per case.
+
+    Returns
+    -------
+    list of (environment, observation, episodes, Rate)
+        In the order timed: per dtype SearchEnv, the batched env per size, the ceiling; then the index cases.
+    """
+
+    def batched(n: int) -> int:
+        return max(steps // n, 100)
+
+    cases = []
+    for dtype in dtypes:
+        config = EnvConfig(embedding_dtype=dtype)
+        cases.append(("SearchEnv", dtype, 1, bench_search_env(tables, steps, repeats, config)))
+        for n in episodes:
+            cases.append(("SearchVecEnv", dtype, n, bench_vec_env(tables, n, batched(n), repeats, config)))
+        if episodes:
+            n = max(episodes)
+            floor = bench_copy_floor(n, tables.embedding_dim, batched(n), repeats, config)
+            cases.append(("memory-copy ceiling", dtype, n, floor))
+    if index:
+        for n in episodes:
+            rate = bench_vec_env(tables, n, batched(n), repeats, EnvConfig(), observation="index")
+            cases.append(("SearchVecEnv", "index", n, rate))
+    return cases
 
 
 def machine() -> str:
