@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import typer
-import typer.main
 from avos import AvosError
 from avos.dataset import open_world
 from avos.fileio import write_text_atomic
@@ -118,6 +117,7 @@ def _methods(methods: list[str]) -> list[str]:
 
 
 def demo_command(
+    ctx: typer.Context,
     out: Path = typer.Option(Path("avos-demo"), "--out", help="Demo folder (world, stores, runs, eval, report)."),
     fast: bool = typer.Option(False, "--fast", help="The tiny world and tiny agents: a check in minutes."),
     seed: int = typer.Option(0, help="Fixes every stage."),
@@ -126,14 +126,12 @@ def demo_command(
 ) -> None:
     """The main job: make-world → world-stats → train-classifier → cache-features → train → eval → eval-subtasks →
     report."""
-    from avos_cli.main import app  # the demo runs the app's own commands
-
     if world is not None:  # before anything is written: a wrong path leaves no demo folder behind
         if not world.exists():
             raise AvosError(f"--world {world}: the path does not exist; give the root folder of an AVD-format world "
                             "(a real AVD release or an `avos make-world` output), or leave --world out.")  # fmt: skip
         open_world(world)
-    command = typer.main.get_command(app)
+    command = ctx.find_root().command  # the demo runs the app's own commands (the app that runs it)
     done_dir = out / "stages"
     done_dir.mkdir(parents=True, exist_ok=True)
     console.print(f"avos demo ({'fast' if fast else 'full'}) in [bold]{out}[/]")

@@ -31,3 +31,17 @@ def test_world_stats_stage_feeds_the_report(tmp_path):
         assert report[report.index("--world-stats") + 1] == str(product)
         names = list(stages)
         assert names.index("world-stats") < names.index("classifier")  # early: a wrong world shows at once
+
+
+def test_stages_run_the_commands_of_the_app_that_runs_the_demo(tmp_path, monkeypatch):
+    import avos_cli.demo
+
+    bench = ["bench", "env", "--scans", "2", "--side", "3", "--dim", "8", "--steps", "100", "--repeats", "1"]
+    bench += ["--episodes", "1", "--dtypes", "float32", "--no-index"]
+    wrong = ["make-tasks", "--world", str(tmp_path / "nope"), "--out", str(tmp_path / "tasks.csv")]
+    stages = [("bench", bench, None), ("tasks", wrong, tmp_path / "tasks.csv")]
+    monkeypatch.setattr(avos_cli.demo, "demo_stages", lambda *args: stages)
+    result = CliRunner().invoke(app, ["demo", "--fast", "--out", str(tmp_path / "demo")])
+    assert "memory-copy ceiling" in result.output and (tmp_path / "demo" / "stages" / "bench.done").is_file()
+    assert result.exit_code == 2 and "no instance_id_map.txt" in result.output  # the failed stage's own error
+    assert not (tmp_path / "demo" / "stages" / "tasks.done").exists()
