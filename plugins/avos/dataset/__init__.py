@@ -1,5 +1,5 @@
-"""AVD-format scans (docs/task.md, "Scans on disk"): read them (:mod:`.scan`, :mod:`.world`) and write them
-(:mod:`.writer`)."""
+"""AVD-format scans (docs/task.md, "Scans on disk"): read them (:mod:`.scan`, :mod:`.world`), write them
+(:mod:`.writer`) and describe a world (:mod:`.stats`; :mod:`.world_stats` for ``avos world-stats``)."""
 
 from avos.dataset.scan import DEFAULT_INTRINSICS, Intrinsics, Scan, load_scan
 from avos.dataset.world import World, open_world

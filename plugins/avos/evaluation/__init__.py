@@ -1,6 +1,6 @@
 """Evaluation: task lists, protocol runners and metrics (docs/task.md, "Baselines and evaluations").
 
-- :mod:`~avos.evaluation.tasks`: the 3-column task CSV and :func:`make_tasks`;
+- :mod:`~avos.evaluation.tasks`: the 3-column task CSV, :func:`make_tasks` and the test lists of ``avos make-tasks``;
 - :mod:`~avos.evaluation.runner`: episodes of any method over a task list, in worker processes;
 - :mod:`~avos.evaluation.search`: the search protocol (Tables I, II), :func:`evaluate_search`;
 - :mod:`~avos.evaluation.subtasks`: exploration, approaching, termination, :func:`evaluate_subtask`;
