@@ -192,3 +192,19 @@ def test_unknown_pqn_keys_and_algorithms_are_refused(store, tmp_path):
         train("configs/pqn.yaml", store, tmp_path / "a", ["pqn.lambda=0.5"])
     with pytest.raises(AvosError, match="bad value for 'algorithm'"):
         train("configs/pqn.yaml", store, tmp_path / "b", ["algorithm=ppo"])
+
+
+def test_run_curves_are_each_runs_seed_curves_in_order(tmp_path):
+    from avos.training import read_curve, run_curves
+
+    for run, seeds in (("pqn", (1, 0)), ("drqn", (0,))):
+        for k in seeds:
+            (tmp_path / run / f"seed_{k}").mkdir(parents=True)
+            (tmp_path / run / f"seed_{k}" / "curve.csv").write_text(f"steps,validation_success\n{100 * (k + 1)},0.5\n")
+    curves = run_curves([tmp_path / "pqn", tmp_path / "drqn"])
+    assert [(name, list(seeds)) for name, seeds in curves] == [("pqn", ["seed 0", "seed 1"]), ("drqn", ["seed 0"])]
+    assert (
+        curves[0][1]["seed 1"]
+        == read_curve(tmp_path / "pqn" / "seed_1" / "curve.csv")
+        == [{"steps": "200", "validation_success": "0.5"}]
+    )
