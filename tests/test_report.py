@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from avos import AvosError
+from avos.drawing.frames import GIF_FRAMES
 from avos.evaluation.metrics import mean_interval, wilson_interval
 from avos.evaluation.runner import CONFIDENCE_COLUMNS, write_csv
 from avos.evaluation.search import evaluate_search, summarize_search
 from avos.evaluation.subtasks import summarize_approaching, summarize_exploration, summarize_termination
 from avos.fileio import write_json_atomic
 from avos.report.build import build_report
-from avos.report.episodes import GIF_FRAMES, choose_episode, replay
+from avos.report.episodes import choose_episode, replay
 from avos.report.inputs import find_outputs
 from avos.report.seeds import seeds_bootstrap
 from avos.report.tables import fmt_rate
@@ -269,16 +270,7 @@ def test_cli(outputs, tmp_path):
     assert result.exit_code == 2 and "no contact_sheet.png" in result.output
 
 
-def test_figure_legends_use_display_names(outputs, tmp_path, monkeypatch):
-    import avos.evaluation.subtasks as subtasks
-
-    legends, write = {}, subtasks.write_png_atomic
-
-    def capture(path, fig):
-        legends[Path(path).name] = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().texts]
-        write(path, fig)
-
-    monkeypatch.setattr(subtasks, "write_png_atomic", capture)
+def test_figure_legends_use_display_names(outputs, tmp_path, legends):
     build_report(outputs, tmp_path / "r", episodes=False)
     assert legends["fig4_exploration.png"] == ["Ours", "Rotating"]
     assert legends["fig5_approaching.png"] == ["Ours (successful)", "Ours (unsuccessful)", "AIC"]
