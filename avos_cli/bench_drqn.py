@@ -8,6 +8,7 @@ import typer
 from rich.table import Table
 
 from avos_cli.console import console, progress
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def _run_one_thread(algorithm: str, steps, seed: int, eval_every, episodes: int, seconds, on_eval):
@@ -29,6 +30,8 @@ def drqn_cartpole(
     seconds: float = typer.Option(None, help="Wall-clock budget of each run's training (evaluations excluded)."),
     algorithm: list[str] = typer.Option(None, help="Algorithms to run (repeat) [default: drqn, pqn, recurrent_ppo]."),
     workers: int = typer.Option(1, help="Runs at once, one process and one torch thread each."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
 ) -> None:
     """Train DRQN, PQN and sb3-contrib's RecurrentPPO on the same seeds (and wall-clock budget); print rewards and
     times."""
@@ -46,9 +49,9 @@ def drqn_cartpole(
         def show(index: int, done: int, mean: float) -> None:
             bar.update(tasks[index], completed=done, status=f"mean reward {mean:.0f}")
 
-        with progress_channel(show, workers) as reporter:
+        with progress_channel(show, workers, executor, ray_address) as reporter:
             units = [(a, steps, s, eval_every, episodes, seconds, reporter(i)) for i, (a, s) in enumerate(pairs)]
-            by_index = dict(run_units(_run_one_thread, units, workers))
+            by_index = dict(run_units(_run_one_thread, units, workers, executor, ray_address))
     results = [by_index[i] for i in range(len(pairs))]
     budget = "" if seconds is None else f", {seconds:g} s of training each"
     table = Table(title=f"CartPole-v1 without velocities{budget}, greedy means over {episodes} episodes")
@@ -70,10 +73,11 @@ def drqn_cartpole(
         )
     console.print(table)
     periods = ", ".join(f"{a} {eval_every or EVAL_PERIODS[a]}" for a in ALGORITHMS)
+    at_once = f"{workers} run(s)" if executor == "local" else "as many runs as Ray has free CPUs"
     console.print(
         f"evaluations every N steps ({periods}); 'best model': the checkpoint of the best evaluation, evaluated "
         f"again on {episodes} new episodes; train s and ≥450 at s: wall time without evaluations, 1 torch thread, "
-        f"{workers} run(s) at once; "
+        f"{at_once} at once; "
         f"load average {load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
     )
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from avos_cli.console import console, number_table
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def bench_eval(
@@ -16,6 +17,8 @@ def bench_eval(
         "random,random-threshold,bayesian", help="Comma-separated methods: ours:RUN, random, bayesian, ..."
     ),
     workers: int = typer.Option(1, min=1, help="Worker processes (as `avos eval --workers`)."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     repeats_random: int = typer.Option(10, min=1, help="Runs of each task for random methods."),
     seed: int = typer.Option(0, help="Fixes every episode's randomness."),
     budget: int = typer.Option(125, min=1, help="Actions per episode."),
@@ -40,7 +43,8 @@ def bench_eval(
         )
     task_list = read_tasks(tasks)
     console.print(f"machine: {machine()}")
-    console.print(f"{len(task_list)} tasks of {tasks}, {workers} worker(s), random methods ×{repeats_random}")
+    pool = f"{workers} worker(s)" if executor == "local" else "Ray tasks"
+    console.print(f"{len(task_list)} tasks of {tasks}, {pool}, random methods ×{repeats_random}")
     columns = ("method", "episodes", "env steps", "wall s", "steps/s") + (("CPU s",) if workers == 1 else ())
     table = number_table("search evaluation, per method", columns)
     with console.status("running") as status:
@@ -48,7 +52,7 @@ def bench_eval(
             store, task_list, names, seed=seed, repeats_random=repeats_random, budget=budget, workers=workers,
             factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), where=str(tasks),
             on_method=lambda p: status.update(f"{p.method}: {p.seconds:.1f} s; running the next"),
-            batched=not one_by_one,
+            batched=not one_by_one, executor=executor, ray_address=ray_address,
         )  # fmt: skip
     total = MethodProfile(
         "all",

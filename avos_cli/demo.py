@@ -21,6 +21,7 @@ from avos.fileio import write_text_atomic
 
 from avos_cli import CONFIGS
 from avos_cli.console import console
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,13 @@ PROFILES = {
 
 
 def demo_stages(
-    out: Path, fast: bool, seed: int, workers: int, world: Path | None = None
+    out: Path,
+    fast: bool,
+    seed: int,
+    workers: int,
+    world: Path | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> list[tuple[str, list[str], Path | None]]:
     """The demo's stages: (name, avos command line, the folder or file the stage writes).
 
@@ -70,7 +77,8 @@ def demo_stages(
     tasks = {"search": out / "tasks" / "search.csv", "approach": out / "tasks" / "approach.csv"}
     runs = {p: out / "runs" / p for p in stores}
     evals, stats = out / "eval", out / "world-stats"
-    pool = ["--workers", str(workers)]
+    ray = (["--executor", "ray"] + (["--ray-address", ray_address] if ray_address else [])) if executor == "ray" else []
+    pool = ["--workers", str(workers), *ray]
     common = ["--seed", str(seed), "--repeats-random", str(profile.repeats), *pool]
     make = ["make-world", "--preset", profile.preset, "--out", str(world), "--seed", str(seed)] + pool
     stages: list[tuple[str, list[str], Path | None]] = [] if given_world else [("world", make, None)]
@@ -89,7 +97,7 @@ def demo_stages(
         settings = [f"train.total_steps={profile.steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
         settings += profile.settings
         args = ["train", "--config", str(CONFIGS / profile.config), "--store", str(stores[p]), "--out", str(runs[p])]
-        stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)], runs[p]))
+        stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)] + ray, runs[p]))
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))
     for p in stores:
@@ -122,6 +130,8 @@ def demo_command(
     fast: bool = typer.Option(False, "--fast", help="The tiny world and tiny agents: a check in minutes."),
     seed: int = typer.Option(0, help="Fixes every stage."),
     workers: int = typer.Option(2, help="Worker processes for the parallel stages."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     world: Path = typer.Option(None, help="Use this AVD-format world (e.g. a real AVD release) instead of making one."),
 ) -> None:
     """The main job: make-world → world-stats → train-classifier → cache-features → train → eval → eval-subtasks →
@@ -137,7 +147,7 @@ def demo_command(
     done_dir = out / "stages"
     done_dir.mkdir(parents=True, exist_ok=True)
     console.print(f"avos demo ({'fast' if fast else 'full'}) in [bold]{out}[/]")
-    stages = demo_stages(out, fast, seed, workers, world)
+    stages = demo_stages(out, fast, seed, workers, world, executor, ray_address)
     started = time.monotonic()
     for k, (name, args, product) in enumerate(stages, start=1):
         marker = done_dir / f"{name}.done"

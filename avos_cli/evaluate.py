@@ -16,6 +16,7 @@ from avos.evaluation.search import evaluate_search
 from avos.evaluation.subtasks import KINDS, evaluate_subtask
 
 from avos_cli.console import console, number_table, progress
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 # starts per pair, target in view (docs/task.md, "Baselines and evaluations")
 TASK_KINDS = {"search": (100, False), "approach": (50, True)}
@@ -63,6 +64,8 @@ def eval_command(
     ),
     out: Path = typer.Option(..., "--out", help="Output folder (episodes.csv, summary.json)."),
     workers: int = typer.Option(2, help="Worker processes."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),
     seed: int = typer.Option(0, help="Fixes every episode's randomness."),
     budget: int = typer.Option(125, help="Actions per episode."),
@@ -75,6 +78,7 @@ def eval_command(
         "search", evaluate_search, store=store, tasks=read_tasks(tasks), methods=method, out=out, seed=seed,
         repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
         factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)),
+        executor=executor, ray_address=ray_address,
     )  # fmt: skip
     columns = ("method", "group", "episodes", "success", "95% CI", "length", "SPL")
     table = number_table(f"search, {summary['proposals']} proposals", columns)
@@ -102,6 +106,8 @@ def eval_subtasks_command(
     ),
     out: Path = typer.Option(..., "--out", help="Output folder (episodes.csv, summary.json, PNG plot)."),
     workers: int = typer.Option(2, help="Worker processes."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     repeats_random: int = typer.Option(10, help="Runs of each task for random methods."),
     seed: int = typer.Option(0, help="Fixes every episode's randomness and the swapped targets."),
     budget: int = typer.Option(125, help="Exploration: actions per episode."),
@@ -115,6 +121,7 @@ def eval_subtasks_command(
         kind, evaluate_subtask, kind=kind, store=store, tasks=read_tasks(tasks), methods=method, out=out,
         seed=seed, repeats_random=repeats_random, workers=workers, budget=budget, where=str(tasks),
         factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), scenario=scenario,
+        executor=executor, ray_address=ray_address,
     )  # fmt: skip
     table = number_table(
         f"{kind}, {summary['proposals']} proposals", ("method", "group", "episodes", "value", "95% CI")

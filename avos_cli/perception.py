@@ -9,6 +9,7 @@ import typer
 from rich.table import Table
 
 from avos_cli.console import console, number_table, progress
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def train_classifier(
@@ -58,6 +59,8 @@ def cache_features(
     classifier: Path = typer.Option(..., help="Classifier file from `avos train-classifier`."),
     out: Path = typer.Option(..., help="Feature store folder (one per proposal type); resumed if it exists."),
     workers: int = typer.Option(2, help="Worker processes (one scan each)."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     proposals_file: Path = typer.Option(
         None,
         help='For --proposals file: JSON {"<image>.jpg": \\[\\[xmin, ymin, xmax, ymax], ...]} or NPZ of '
@@ -89,7 +92,7 @@ def cache_features(
         def on_scan(name: str, count: int, seconds: float) -> None:
             bar.update(task, advance=count, status=f"{name}: {count} images in {seconds:.0f} s")
 
-        summary = build(job, workers=workers, on_start=on_start, on_scan=on_scan)
+        summary = build(job, workers, None, on_start, on_scan, executor, ray_address)
     console.print(f"{len(summary['computed'])} scans computed, {len(summary['skipped'])} already done: {out}")
 
 

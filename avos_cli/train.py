@@ -13,6 +13,7 @@ from rich.table import Table
 
 from avos_cli import CONFIGS
 from avos_cli.console import console, number_table, progress
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def train_command(
@@ -27,6 +28,8 @@ def train_command(
     seeds: int = typer.Option(1, help="Train this many seeds; keep the best on training tasks (the paper: 3)."),
     resume: Path = typer.Option(None, "--resume", help="Continue the run in this folder from its checkpoints."),
     workers: int = typer.Option(1, help="Seeds trained at once, one process each (quick config: 1 per core)."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
 ) -> None:
     """Train the agent (DRQN or PQN, the config's `algorithm`) on the training split, validating on training-scan
     tasks."""
@@ -44,7 +47,7 @@ def train_command(
             status = f"success {p['success']:.2f}  val(best) {p['validation']:.2f}  {loss}  ε {p['eps']:.3f}"
             bar.update(tasks[seed], completed=p["steps"], status=status)
 
-        summary = train(config, store, run, set_, seeds, resume is not None, update, workers)
+        summary = train(config, store, run, set_, seeds, resume is not None, update, workers, executor, ray_address)
     for r in summary["seeds"]:
         console.print(
             f"  seed {r['seed']}: {r['steps']} steps in {r['minutes']:.1f} min, training-task success "

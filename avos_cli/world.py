@@ -19,6 +19,7 @@ from avos.report.topdown import scan_map
 from avos.synthetic.world import PRESETS, make_world, world_specs
 
 from avos_cli.console import console, number_table, progress
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def make_world_command(
@@ -26,6 +27,8 @@ def make_world_command(
     preset: str = typer.Option("small", help=f"World size: {' | '.join(PRESETS)}."),
     seed: int = typer.Option(0, help="Fixes the whole world; the same seed gives byte-identical files."),
     workers: int = typer.Option(2, help="Worker processes (one scan each)."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     width: int = typer.Option(None, help="Image width (default: the preset's; keep 16:9 with --height)."),
     height: int = typer.Option(None, help="Image height (default: the preset's)."),
 ) -> None:
@@ -39,7 +42,7 @@ def make_world_command(
             note = "kept" if summary.get("skipped") else f"{summary['images']} images"
             bar.update(task, advance=1, status=f"{summary['scan']}: {note}")
 
-        splits = make_world(out, preset, seed, workers, width, height, on_scan=done)
+        splits = make_world(out, preset, seed, workers, width, height, done, executor, ray_address)
     for split, scans in splits.items():
         console.print(f"  {split}: {', '.join(f'{s} ({d})' for s, d in scans.items())}")
 
@@ -90,6 +93,8 @@ def bench_world_command(
     preset: str = typer.Option("tiny", help=f"Preset to generate: {' | '.join(PRESETS)}."),
     repeats: int = typer.Option(3, help="Runs; the median is reported."),
     workers: int = typer.Option(2, help="Worker processes."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
 ) -> None:
     """Time `make-world` for a preset (fresh folder each run); prints the median wall time."""
     times = []
@@ -97,7 +102,7 @@ def bench_world_command(
         folder = Path(tempfile.mkdtemp(prefix="avos-bench-world-"))
         try:
             start = time.perf_counter()
-            make_world(folder / "world", preset, seed=r, workers=workers)
+            make_world(folder / "world", preset, seed=r, workers=workers, executor=executor, ray_address=ray_address)
             times.append(time.perf_counter() - start)
             images = sum(len(list((p / "jpg_rgb").iterdir())) for p in (folder / "world").glob("Home_*"))
         finally:

@@ -33,7 +33,7 @@ from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_png_atomic, write_text_atomic
-from avos.parallel import progress_channel, run_units
+from avos.parallel import check_resources, progress_channel, run_units
 from avos.store import open_store
 
 
@@ -514,6 +514,11 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     return result
 
 
+def seed_resources(cfg: TrainConfig) -> tuple[int, int]:
+    """What one seed holds on Ray: ``train.threads`` CPUs (1 if unset) and a GPU when ``train.device`` is CUDA."""
+    return cfg.train.threads or 1, int(cfg.train.device.startswith("cuda"))
+
+
 def train(
     config: str | Path | None,
     store: str | Path | None,
@@ -523,6 +528,8 @@ def train(
     resume: bool = False,
     on_progress: Callable[[int, dict], None] | None = None,
     workers: int = 1,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> dict:
     """Train ``seeds`` agents and keep the one with the best training-task success (the paper's protocol).
 
@@ -546,6 +553,10 @@ def train(
     workers
         Seeds trained at once, one process each (1: one after another in this process). Each seed is the same
         agent either way; with ``train.threads: 1`` (the quick config) two workers fit two cores.
+    executor, ray_address
+        As for :func:`avos.parallel.run_units`. On Ray a seed holds ``train.threads`` CPUs (1 if unset) and,
+        with ``train.device: cuda``, a GPU; a cluster with no node for that is refused before anything starts.
+        Set ``train.threads`` for the same bytes on both executors (torch's default thread count differs).
     """
     out = Path(out)
     if resume:
@@ -563,6 +574,10 @@ def train(
         if (out / "config.yaml").is_file():
             raise AvosError(f"{out}: a run is already there; use --resume {out} or another --out.")
         cfg = load_config(TrainConfig, config, overrides)
+    cpus, gpus = seed_resources(cfg)
+    asked = f"train.device: {cfg.train.device}" + (f", train.threads: {cpus}" if cfg.train.threads else "")
+    check_resources(executor, ray_address, cpus, gpus, asked)
+    if not resume:
         out.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out / "config.yaml", dump_config(cfg))
         proposals = open_store(store).proposals  # also refuses a folder that is no store, before any work
@@ -572,9 +587,9 @@ def train(
         )
     workers = min(workers, seeds)  # one seed trains in this process, like workers=1
     seed_list = [cfg.train.seed + k for k in range(seeds)]
-    with progress_channel(on_progress, workers) as reporter:
+    with progress_channel(on_progress, workers, executor, ray_address) as reporter:
         units = [(cfg, store, out / f"seed_{seed}", seed, reporter(seed)) for seed in seed_list]
-        by_index = dict(run_units(train_seed, units, workers))
+        by_index = dict(run_units(train_seed, units, workers, executor, ray_address, cpus, gpus))
     results = [by_index[k] for k in range(seeds)]
     best = max(results, key=lambda r: r["training_task_success"])
     shutil.copyfile(out / f"seed_{best['seed']}" / "best.zip", out / "model.zip")

@@ -56,6 +56,8 @@ def profile_eval(
     where: str = "task list",
     on_method: Callable[[MethodProfile], None] | None = None,
     batched: bool = True,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> list[MethodProfile]:
     """Run the search protocol's episodes of each method in turn and time them.
 
@@ -75,6 +77,8 @@ def profile_eval(
         Called with each method's profile as soon as it is measured.
     batched
         As for ``avos eval``: the trained agent plays many episodes at once; False times it one by one.
+    executor, ray_address
+        As for ``avos eval``: local worker processes or Ray tasks.
 
     Returns
     -------
@@ -85,7 +89,7 @@ def profile_eval(
     profiles = []
     for method in methods:
         run = EpisodeRun(tables, list(tasks), [method], seed, repeats_random, budget, workers, factory=factory,
-                         batched=batched)  # fmt: skip
+                         batched=batched, executor=executor, ray_address=ray_address)  # fmt: skip
         start, cpu = time.perf_counter(), time.process_time()
         rows = run_episodes(run)
         seconds, cpu = time.perf_counter() - start, time.process_time() - cpu

@@ -26,7 +26,7 @@ from avos.dataset.instances import INSTANCE_IDS
 from avos.env import EnvConfig, SearchEnv, SearchTables, Task, load_tables
 from avos.env.tasks import task_scans
 from avos.fileio import write_text_atomic
-from avos.parallel import run_units
+from avos.parallel import in_this_process, run_units
 from avos.store import RERUN, open_store
 
 RANDOM_METHODS = ("random", "random-threshold", "random-unvisited")
@@ -246,6 +246,8 @@ class EpisodeRun:
     factory: PolicyFactory = make_method
     extras: tuple | None = None
     batched: bool = True
+    executor: str = "local"  # and ray_address: as for avos.parallel.run_units
+    ray_address: str | None = None
     on_progress: Callable[[int, int], None] | None = field(default=None, repr=False)  # (done, total)
 
 
@@ -254,17 +256,18 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
 
     Each record holds the task's columns (task, repeat, scan, object, start, method, proposals, scenario,
     difficulty) and the episode function's. Work is split into chunks of consecutive episodes of one
-    method, run by ``avos.parallel.run_units`` in ``run.workers`` processes. With ``run.batched``, a policy
-    that can (the trained agent) plays the search episodes of :data:`AGENT_BATCH` tasks at once; those chunks
-    do not depend on the number of workers, so neither do the results.
+    method, run by ``avos.parallel.run_units`` in ``run.workers`` processes (or as Ray tasks, ``run.executor``).
+    With ``run.batched``, a policy that can (the trained agent) plays the search episodes of :data:`AGENT_BATCH`
+    tasks at once; those chunks do not depend on the number of workers, so neither do the results.
     """
     tables = run.tables
-    store = tables if run.workers <= 1 else tables.store_path
+    here = in_this_process(run.workers, run.executor)
+    store = tables if here else tables.store_path
     jobs, units = {}, []
     for method in run.methods:
         job = EpisodeJob(store, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras)
         # unknown names and unloadable runs fail here, before any work starts
-        policy = policy_for(job) if run.workers <= 1 else run.factory(method, tables)
+        policy = policy_for(job) if here else run.factory(method, tables)
         batched = run.batched and run.episode is search_episode and hasattr(policy, "search_episodes")
         jobs[method] = dataclasses.replace(job, batched=batched)
     total = sum(len(run.tasks) * repeats_of(m, run.repeats_random) for m in run.methods)
@@ -277,7 +280,7 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
     proposals = str(tables.store_info.get("proposals", ""))
     results: list[tuple[int, list[dict]]] = []
     done = 0
-    for i, records in run_units(run_chunk, units, workers=run.workers):
+    for i, records in run_units(run_chunk, units, run.workers, run.executor, run.ray_address):
         results.append((i, records))
         done += len(records)
         if run.on_progress is not None:

@@ -44,6 +44,8 @@ def evaluate_search(
     where: str = "task list",
     on_progress: Callable[[int, int], None] | None = None,
     batched: bool = True,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> dict:
     """Run the search protocol and write ``out/episodes.csv`` and ``out/summary.json``; returns the summary.
 
@@ -61,12 +63,14 @@ def evaluate_search(
         Method name → policy (tests pass their own).
     batched
         Let the trained agent play many episodes at once (the same episodes as one by one, faster).
+    executor, ray_address
+        Where the shards of episodes run (:func:`avos.parallel.run_units`); the same results either way.
     """
     methods = expand_seeds(methods)
     tables = check_tasks(store, tasks, where)
     run = EpisodeRun(
         tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
-        on_progress=on_progress, batched=batched,
+        on_progress=on_progress, batched=batched, executor=executor, ray_address=ray_address,
     )  # fmt: skip
     rows = run_episodes(run)
     out = Path(out)

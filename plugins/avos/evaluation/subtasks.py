@@ -199,11 +199,14 @@ def evaluate_subtask(
     where: str = "task list",
     on_progress: Callable[[int, int], None] | None = None,
     scenario: str | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> dict:
     """Run subtask ``kind`` (exploration, approaching, termination); write its CSV, summary and plot.
 
     Parameters are those of :func:`avos.evaluation.search.evaluate_search`; ``budget`` is the exploration
-    episode length (approaching always runs 10 actions, termination until the oracle stops). ``scenario``
+    episode length (approaching always runs 10 actions, termination until the oracle stops), and so are
+    ``executor`` and ``ray_address``. ``scenario``
     (a split of the store, e.g. ``test_arrangement``, where the paper runs its subtasks) keeps only the
     tasks in that split's scans; None keeps all.
     """
@@ -220,7 +223,7 @@ def evaluate_subtask(
         if not tasks:
             raise AvosError(f"{where}: no task is in a scan of {scenario}; give that scenario's tasks.")
     run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
-                     on_progress=on_progress)  # fmt: skip
+                     on_progress=on_progress, executor=executor, ray_address=ray_address)  # fmt: skip
     if kind == "approaching":
         run.budget = CONFIDENCE_STEPS
     if kind == "termination":

@@ -118,6 +118,8 @@ def cache_features(
     scans: list[str] | None = None,
     on_start: Callable[[int, int], None] | None = None,
     on_scan: Callable[[str, int, float], None] | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> dict:
     """Build (or finish) the feature store ``job.out`` for ``job.world``.
 
@@ -133,6 +135,8 @@ def cache_features(
         Called once with (images to compute, images already done) for a progress bar.
     on_scan
         Called after each computed scan with (scan, images, seconds).
+    executor, ray_address
+        Local worker processes or Ray tasks (:func:`avos.parallel.run_units`); the same bytes either way.
 
     Returns
     -------
@@ -158,7 +162,9 @@ def cache_features(
     todo.sort(key=lambda s: -len(world.scan(s)))  # largest first: the workers finish closer together
     if on_start:
         on_start(sum(len(world.scan(s)) for s in todo), sum(len(world.scan(s)) for s in skipped))
-    for _, (name, count, seconds) in run_units(cache_scan, [(job, s, settings) for s in todo], workers):
+    for _, (name, count, seconds) in run_units(
+        cache_scan, [(job, s, settings) for s in todo], workers, executor, ray_address
+    ):
         if on_scan:
             on_scan(name, count, seconds)
     write_store_info(

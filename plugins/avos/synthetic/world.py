@@ -97,6 +97,8 @@ def make_world(
     width: int | None = None,
     height: int | None = None,
     on_scan: Callable[[dict], None] | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> dict[str, dict[str, str]]:
     """Write a synthetic AVD-format world into ``out``; scans already there are kept (resume).
 
@@ -114,6 +116,8 @@ def make_world(
         Override the preset's resolution (keep 16:9).
     on_scan
         Called with each finished scan's summary (for progress bars).
+    executor, ray_address
+        Local worker processes or Ray tasks (:func:`avos.parallel.run_units`); the same bytes either way.
 
     Returns
     -------
@@ -149,7 +153,7 @@ def make_world(
                 on_scan({"scan": spec.name, "skipped": True})
         else:
             todo.append((spec, out))
-    for _, summary in run_units(generate_scan, todo, workers):
+    for _, summary in run_units(generate_scan, todo, workers, executor, ray_address):
         if on_scan:
             on_scan(summary)
     return splits
