@@ -6,11 +6,19 @@ import logging
 
 import typer
 from avos.parallel import EXECUTORS, check_executor
-from rich.logging import RichHandler
+from rich.markup import escape
 
 from avos_cli.console import console
 
-_placement = RichHandler(console=console, show_time=False, show_level=False, show_path=False, markup=False)
+
+class _ConsoleLines(logging.Handler):
+    """Log records as dim lines on the command's console (above its progress bars)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        console.print(f"[dim]{escape(self.format(record))}[/]", soft_wrap=True)
+
+
+_placement = _ConsoleLines()
 
 
 def _executor(value: str) -> str:

@@ -70,6 +70,7 @@ from avos_cli import (  # noqa: E402
     bench_drqn,
     bench_env,
     bench_eval,
+    bench_executor,
     demo,
     evaluate,
     perception,
@@ -78,7 +79,19 @@ from avos_cli import (  # noqa: E402
     world,
 )
 
-for group in (world, perception, train, evaluate, baselines, report, demo, bench_drqn, bench_env, bench_eval):
+for group in (
+    world,
+    perception,
+    train,
+    evaluate,
+    baselines,
+    report,
+    demo,
+    bench_drqn,
+    bench_env,
+    bench_eval,
+    bench_executor,
+):
     group.register(app, bench_app)
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from avos.synthetic.scan import generate_scan  # noqa: E402
 from avos.synthetic.world import PRESETS, world_specs  # noqa: E402
 from avos.training import train  # noqa: E402
 from sb3_drqn import DRQN  # noqa: E402
+from test_parallel import SLOW_S, interrupt_when_started, mark_and_sleep, markers  # noqa: E402
 from test_perception import classifier_file, world_dir  # noqa: E402, F401  (fixtures)
 from typer.testing import CliRunner  # noqa: E402
 
@@ -72,13 +73,18 @@ def test_cache_features_on_ray_writes_the_local_bytes(gt_store, world_dir, class
     assert result.output.count("ran on node") == 3  # a line per scan: where it ran
 
 
-def test_eval_on_ray_writes_the_local_episodes(gt_store, world_dir, tmp_path):  # noqa: F811
-    tasks = tmp_path / "tasks.csv"
-    assert invoke("make-tasks", "--world", world_dir, "--per-pair", 2, "--out", tasks).exit_code == 0
+@pytest.fixture(scope="module")
+def tasks(world_dir, tmp_path_factory):  # noqa: F811
+    out = tmp_path_factory.mktemp("ray_tasks") / "tasks.csv"
+    assert invoke("make-tasks", "--world", world_dir, "--per-pair", 2, "--out", out).exit_code == 0
+    return out
+
+
+def test_eval_on_ray_writes_the_local_episodes(gt_store, tasks, tmp_path):
     common = ["--store", gt_store, "--tasks", tasks, "--method", "random", "--method", "bayesian",
               "--repeats-random", 2, "--budget", 15]  # fmt: skip
     for executor in ("local", "ray"):
-        result = invoke("eval", *common, "--out", tmp_path / executor, "--executor", executor, "--workers", 2)
+        result = invoke("eval", *common, "--out", tmp_path / executor, "--executor", executor, "--workers", 1)
         assert result.exit_code == 0, result.output
     episodes = [(tmp_path / e / "episodes.csv").read_bytes() for e in ("local", "ray")]
     assert episodes[0] == episodes[1] and episodes[0].count(b"\n") > 10
@@ -139,6 +145,18 @@ def test_a_unit_whose_worker_is_killed_runs_again_to_the_same_bytes(tiny_world_p
     assert tree_digest(out / spec.name) == tree_digest(tiny_world_path / spec.name)
 
 
+def test_ctrl_c_cancels_the_units_and_ends_the_running_ones(tmp_path):
+    units = [(str(tmp_path), i, SLOW_S) for i in range(6)]
+    interrupt_when_started(tmp_path, 2)  # the local Ray has 2 CPUs: 2 units run, 4 wait
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        for _ in run_units(mark_and_sleep, units, executor="ray"):
+            pass
+    time.sleep(1.0)
+    assert len(markers(tmp_path, "started")) == 2 and not markers(tmp_path, "done")
+    assert time.monotonic() - start < SLOW_S
+
+
 def fail_on_two(i: int) -> int:
     if i == 2:
         raise AvosError("unit 2: Home_042_1 is not in the world; give one of its scans.")
@@ -170,3 +188,10 @@ def test_a_gpu_seed_is_refused_before_anything_starts_where_ray_has_no_gpu(tmp_p
         message
     )
     assert not (tmp_path / "run").exists()
+
+
+def test_bench_executor_times_both_executors(gt_store, tasks):
+    result = invoke("bench", "executor", "--units", 5, "--repeats", 1, "--store", gt_store, "--tasks", tasks)
+    assert result.exit_code == 0, result.output
+    rows = {line.split("│")[1].strip(): line for line in result.output.splitlines() if line.count("│") == 6}
+    assert set(rows) == {"local", "ray"} and "Ray 2." in result.output and "load average" in result.output

@@ -68,10 +68,13 @@ def require_node(ray, cpus: float, gpus: float, asked_by: str) -> None:
                         f"({have}); add such a node or ask for less.")  # fmt: skip
 
 
-def _run_unit(fn: Callable, *args: Any) -> tuple[str, Any]:
-    """A Ray task: ``fn(*args)``, its progress delivered before it returns, and the node it ran on."""
+def _run_unit(folder: str, fn: Callable, *args: Any) -> tuple[str, Any]:
+    """A Ray task: ``fn(*args)`` in the command's ``folder`` (where the node has it), its progress delivered
+    before it returns, and the node it ran on."""
     import ray
 
+    if os.path.isdir(folder):  # relative paths mean what they meant to the command (on shared storage)
+        os.chdir(folder)
     result = fn(*args)
     for arg in args:
         if isinstance(arg, RayReporter):
@@ -87,7 +90,7 @@ def run_on_ray(
     ray = connect(address)
     require_node(ray, cpus, gpus, "--executor ray")
     task = ray.remote(_run_unit).options(num_cpus=cpus, num_gpus=gpus, max_retries=RETRIES, retry_exceptions=False)
-    index = {task.remote(fn, *unit): i for i, unit in enumerate(units)}
+    index = {task.remote(os.getcwd(), fn, *unit): i for i, unit in enumerate(units)}
     pending = list(index)
     try:
         while pending:
@@ -96,7 +99,7 @@ def run_on_ray(
                 node, result = ray.get(ready)
             except ray.exceptions.RayTaskError as error:  # the unit raised: its own exception, not Ray's wrapper
                 raise error.cause from None
-            log.info("unit %d ran on node %s", index[ready], node)
+            log.info("unit %d/%d ran on node %s", index[ready] + 1, len(units), node)
             yield index[ready], result
     finally:  # an error, Ctrl-C or a caller that stopped reading: end the rest now, as the local pool does
         for ref in pending:
