@@ -17,6 +17,7 @@ KEPT = {  # what a command stopped by Ctrl-C keeps, and how it goes on
     "cache-features": "the scans already cached are kept; the same command computes the rest",
     "train": "each seed's last checkpoint is kept; `avos train --resume RUN` goes on from it",
     "demo": "the finished stages are kept; the same command goes on from the stage it stopped in",
+    "sweep": "the finished trials are kept in SWEEP/study.db; the same command goes on and redoes the interrupted one",
 }
 KEPT_ELSE = "what was written before is kept; nothing half-written is left that looks whole"
 
@@ -74,11 +75,12 @@ from avos_cli import (  # noqa: E402
     evaluate,
     perception,
     report,
+    sweep,
     train,
     world,
 )
 
-for group in (world, perception, train, evaluate, baselines, report, demo, bench_drqn, bench_env, bench_eval):
+for group in (world, perception, train, sweep, evaluate, baselines, report, demo, bench_drqn, bench_env, bench_eval):
     group.register(app, bench_app)
 
 if __name__ == "__main__":

@@ -52,7 +52,18 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
-def load_config(model: type[M], path: str | Path | None = None, overrides: list[str] | None = None) -> M:
+def format_override(key: str, value: Any) -> str:
+    """``key=value`` as :func:`parse_overrides` reads it back (``1e-05`` alone would be read as a string)."""
+    text = yaml.safe_dump(value, default_flow_style=True, width=1_000_000).strip()
+    return f"{key}={text.removesuffix('...').strip()}"
+
+
+def load_config(
+    model: type[M],
+    path: str | Path | None = None,
+    overrides: list[str] | None = None,
+    overrides_source: str = "--set",
+) -> M:
     """Load ``model`` from a YAML file (or its defaults) and apply ``key=value`` overrides.
 
     Parameters
@@ -63,6 +74,8 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
         YAML file; ``None`` uses the model's defaults.
     overrides
         ``dotted.key=value`` strings; values are parsed as YAML scalars or lists.
+    overrides_source
+        Where the overrides came from, as an error names it (``--set``, or a sweep's space file).
 
     Raises
     ------
@@ -89,7 +102,7 @@ def load_config(model: type[M], path: str | Path | None = None, overrides: list[
         err = exc.errors()[0]
         loc = tuple(str(p) for p in err["loc"])
         key = ".".join(loc) or "(top level)"
-        where = "--set" if _holds(extra, loc) else source
+        where = overrides_source if _holds(extra, loc) else source
         if err["type"] == "extra_forbidden":
             near = nearest_key(model, loc)
             hint = f"did you mean '{near}'?" if near else "remove it or check its spelling."

@@ -248,12 +248,12 @@ def _next_on_grid(steps: int, every: int) -> int:
 
 class _Monitor(BaseCallback):
     """Progress, learning curve (on a grid of ``validate_every`` steps and at the end), validation (keeps the
-    best), checkpoints and the time limit."""
+    best, then calls ``on_validation(steps, success)``), checkpoints and the time limit."""
 
-    def __init__(self, run: Path, cfg: TrainConfig, tables, tasks, on_progress, started: float):
+    def __init__(self, run: Path, cfg: TrainConfig, tables, tasks, on_progress, started: float, on_validation=None):
         super().__init__()
         self.run, self.cfg, self.tables, self.tasks = run, cfg, tables, tasks
-        self.on_progress = on_progress
+        self.on_progress, self.on_validation = on_progress, on_validation
         self.started = started
         self.minutes_before = _last_curve_minutes(run / "curve.csv")  # a resumed run's clock goes on
         self.next_validation = 0
@@ -293,6 +293,8 @@ class _Monitor(BaseCallback):
             self.best = val
             self.model.save(self.run / "best.zip")
             write_json_atomic(self.run / "best.json", {"success": val, "steps": steps})
+        if self.on_validation:
+            self.on_validation(steps, val)
 
     def _on_step(self) -> bool:
         steps, every = self.model.num_timesteps, self.cfg.train.validate_every
@@ -471,8 +473,11 @@ def lookup_paths(env: SearchVecEnv, store) -> dict[str, str] | None:
     return {key: str(Path(path).resolve()) for key, path in env.lookup.paths.items()}
 
 
-def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_progress=None) -> dict:
-    """Train (or resume) one seed in ``run``; return its final training-task success and best validation."""
+def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_progress=None, on_validation=None) -> dict:
+    """Train (or resume) one seed in ``run``; return its final training-task success and best validation.
+
+    ``on_validation(steps, success)`` is called after each validation; an exception it raises (a sweep's pruner)
+    stops the seed there, its curve and best checkpoint kept."""
     run.mkdir(parents=True, exist_ok=True)
     done = _read_json(run / "done.json")
     if done:
@@ -495,7 +500,7 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     else:
         model = make_model(cfg, env, lookup, run, seed)
     started = time.monotonic()
-    monitor = _Monitor(run, cfg, tables, tasks, on_progress, started)
+    monitor = _Monitor(run, cfg, tables, tasks, on_progress, started, on_validation)
     # train.total_steps counts from the run's start, resumed or not
     remaining = max(cfg.train.total_steps - model.num_timesteps, 0) if resumed else cfg.train.total_steps
     model.learn(remaining, callback=monitor, reset_num_timesteps=not resumed, tb_log_name=cfg.algorithm)
@@ -523,6 +528,7 @@ def train(
     resume: bool = False,
     on_progress: Callable[[int, dict], None] | None = None,
     workers: int = 1,
+    on_validation: Callable[[int, float], None] | None = None,
 ) -> dict:
     """Train ``seeds`` agents and keep the one with the best training-task success (the paper's protocol).
 
@@ -546,6 +552,9 @@ def train(
     workers
         Seeds trained at once, one process each (1: one after another in this process). Each seed is the same
         agent either way; with ``train.threads: 1`` (the quick config) two workers fit two cores.
+    on_validation
+        Called with (env steps, validation success) after each validation of each seed (picklable when
+        ``workers`` > 1); what it raises stops training (see :func:`train_seed`).
     """
     out = Path(out)
     if resume:
@@ -573,7 +582,7 @@ def train(
     workers = min(workers, seeds)  # one seed trains in this process, like workers=1
     seed_list = [cfg.train.seed + k for k in range(seeds)]
     with progress_channel(on_progress, workers) as reporter:
-        units = [(cfg, store, out / f"seed_{seed}", seed, reporter(seed)) for seed in seed_list]
+        units = [(cfg, store, out / f"seed_{seed}", seed, reporter(seed), on_validation) for seed in seed_list]
         by_index = dict(run_units(train_seed, units, workers))
     results = [by_index[k] for k in range(seeds)]
     best = max(results, key=lambda r: r["training_task_success"])

@@ -271,9 +271,9 @@ def _figure(path, caption: str, extra: str = "") -> str:
     return f"<figure>{_img(path, caption)}<figcaption>{html.escape(caption)}</figcaption>{extra}</figure>"
 
 
-def render_html(blocks: Sequence[Block], links: dict) -> str:
+def render_html(blocks: Sequence[Block], links: dict, title: str = "avos report") -> str:
     """The page as one self-contained HTML document (images as data URIs; an episode's GIF opens under its
-    poster)."""
+    poster), titled ``title``."""
     e = html.escape
     body = []
     for b in blocks:
@@ -295,7 +295,7 @@ def render_html(blocks: Sequence[Block], links: dict) -> str:
             body.append('<div class="gallery">' + "".join(_figure(p, c) for p, c in b.value) + "</div>")
         else:
             body.append(_figure(b.value, b.caption))
-    head = f'<meta charset="utf-8"><title>avos report</title><style>{STYLE}</style>'
+    head = f'<meta charset="utf-8"><title>{e(title)}</title><style>{STYLE}</style>'
     return f"<!DOCTYPE html>\n<html><head>{head}</head><body>\n" + "\n".join(body) + "\n</body></html>\n"
 
 

@@ -380,7 +380,8 @@ def _header(table: Table) -> list[str]:
 
 
 def to_markdown(table: Table, links: dict) -> str:
-    """The table as GitHub Markdown, its title above and links to its CSVs below (``links``: folder → href)."""
+    """The table as GitHub Markdown, its title above and links to its CSVs below (``links``: folder → href; none
+    for a table without sources)."""
 
     def cell(c: Cell) -> str:
         text = c.text.replace("|", "\\|")
@@ -390,7 +391,7 @@ def to_markdown(table: Table, links: dict) -> str:
     lines = [f"**{table.title}**", "", "| " + " | ".join(header) + " |"]
     lines.append("|" + "|".join([":--"] * table.lead + ["--:"] * (len(header) - table.lead)) + "|")
     lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in table.rows]
-    lines += ["", "Data: " + _links(table, links, markdown=True)]
+    lines += ["", "Data: " + _links(table, links, markdown=True)] if table.sources else []
     return "\n".join(lines) + "\n"
 
 
@@ -412,7 +413,8 @@ def to_html(table: Table, links: dict) -> str:
             tds.append(f'<td class="{"label" if j < table.lead else "num"}">{text}</td>')
         out.append("<tr>" + "".join(tds) + "</tr>")
     out.append("</tbody></table>")
-    out.append(f'<p class="data">Data: {_links(table, links, markdown=False)}</p>')
+    if table.sources:
+        out.append(f'<p class="data">Data: {_links(table, links, markdown=False)}</p>')
     return "\n".join(out) + "\n"
 
 

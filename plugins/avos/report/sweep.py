@@ -1,0 +1,185 @@
+"""`avos sweep-report`: a sweep's trials, parameter importances, optimisation history and validation curves.
+
+Written into ``SWEEP/report/``: ``report.md`` and a self-contained ``report.html`` (the page of `avos report`),
+``history.png`` (each trial's value and the best so far) and ``curves.png`` (every trial's validation curve).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import optuna
+from optuna.importance import PedAnovaImportanceEvaluator
+from optuna.trial import FrozenTrial, TrialState
+
+from avos.fileio import write_png_atomic, write_text_atomic
+from avos.report.build import Block, render_html, render_markdown
+from avos.report.tables import Cell, Table
+from avos.sweep import BEST_FILE, open_study, trial_dir
+from avos.training import read_curve
+
+#: Complete trials below which parameter importances are not computed (on fewer they say nothing).
+MIN_IMPORTANCE_TRIALS = 4
+STATES = {TrialState.COMPLETE: "complete", TrialState.PRUNED: "pruned", TrialState.FAIL: "failed (redone)",
+          TrialState.RUNNING: "running", TrialState.WAITING: "queued"}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What `avos sweep-report` wrote and shows: the trials table, the importances (or why there are none), the
+    best trial and the page's paths."""
+
+    trials: Table
+    importances: Table | str
+    best: FrozenTrial | None
+    markdown: Path
+    html: Path
+
+
+def _curve(out: Path, trial: FrozenTrial) -> list[dict[str, str]]:
+    """The validation curve of a trial's (only) seed, [] without one."""
+    curves = sorted(trial_dir(out, trial.number).glob("seed_*/curve.csv"))
+    return read_curve(curves[0]) if curves else []
+
+
+def _setting(value) -> str:
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+
+def trials_table(study: optuna.Study, out: Path) -> Table:
+    """One row per trial: state, value (validation success of the kept checkpoint), steps, minutes, settings."""
+    keys = list(dict.fromkeys(k for t in study.trials for k in t.params))
+    best = _best(study)
+    rows = []
+    for t in study.trials:
+        curve = _curve(out, t)
+        last = curve[-1] if curve else {}
+        value = f"{t.value:.3f}" if t.value is not None else "–"
+        if t.state == TrialState.PRUNED and t.intermediate_values:
+            value = f"– (best so far {max(t.intermediate_values.values()):.3f})"
+        is_best = best is not None and t.number == best.number
+        settings = (_setting(t.params[k]) if k in t.params else "–" for k in keys)
+        cells = [str(t.number), STATES[t.state], value, last.get("steps", "–"), last.get("minutes", "–"), *settings]
+        rows.append([Cell(c, bold=is_best) for c in cells])
+    title = f"Trials of {study.study_name} (value: validation success on training-scan tasks; the best in bold)"
+    return Table("trials", title, ["trial", "state", "value", "env steps", "minutes", *keys], rows, lead=2)
+
+
+def _best(study: optuna.Study) -> FrozenTrial | None:
+    return study.best_trial if study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)) else None
+
+
+def importances_table(study: optuna.Study) -> Table | str:
+    """Each parameter's importance for the value (PED-ANOVA: how differently the best 10% of the complete trials
+    set it from all of them; deterministic, needs no scikit-learn), or a sentence saying why there is none."""
+    complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    if len(complete) < MIN_IMPORTANCE_TRIALS:
+        return (f"No parameter importances: {len(complete)} complete trial(s), at least {MIN_IMPORTANCE_TRIALS} "
+                "are needed.")  # fmt: skip
+    with warnings.catch_warnings():  # Optuna marks the evaluator experimental
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        found = optuna.importance.get_param_importances(study, evaluator=PedAnovaImportanceEvaluator())
+    rows = [[Cell(key), Cell(f"{share:.3f}")] for key, share in found.items()]
+    title = f"Parameter importances (PED-ANOVA over {len(complete)} complete trials; they sum to 1)"
+    return Table("importances", title, ["parameter", "importance"], rows)
+
+
+def plot_history(study: optuna.Study, png: Path) -> None:
+    """Each trial's value against its number (pruned trials at their best validation, as crosses) and the best so
+    far."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.4))
+    done = [t for t in study.trials if t.state == TrialState.COMPLETE]
+    pruned = [t for t in study.trials if t.state == TrialState.PRUNED and t.intermediate_values]
+    ax.plot([t.number for t in done], [t.value for t in done], "o", color="C0", label="complete")
+    ax.plot([t.number for t in pruned], [max(t.intermediate_values.values()) for t in pruned], "x", color="0.5",
+            label="pruned (best validation before it stopped)")  # fmt: skip
+    best, xs, ys = -math.inf, [], []
+    for t in sorted(done, key=lambda t: t.number):
+        best = max(best, t.value)
+        xs.append(t.number)
+        ys.append(best)
+    ax.step(xs, ys, where="post", color="C3", label="best so far")
+    ax.set(xlabel="trial", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    write_png_atomic(png, fig)
+    plt.close(fig)
+
+
+def plot_curves(study: optuna.Study, out: Path, png: Path) -> None:
+    """Every trial's validation curve against env steps: complete trials in colour, pruned ones grey, the best
+    thick and black."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    best = _best(study)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for t in study.trials:
+        curve = _curve(out, t)
+        if not curve or t.state not in (TrialState.COMPLETE, TrialState.PRUNED):
+            continue
+        xs, ys = [int(r["steps"]) for r in curve], [float(r["validation_success"]) for r in curve]
+        if best is not None and t.number == best.number:
+            ax.plot(xs, ys, color="black", linewidth=2.5, label=f"trial {t.number} (best)", zorder=3)
+        elif t.state == TrialState.PRUNED:
+            ax.plot(xs, ys, color="0.6", linestyle="--", linewidth=1)
+        else:
+            ax.plot(xs, ys, color=f"C{t.number % 10}", linewidth=1.2, label=f"trial {t.number}")
+    ax.plot([], [], color="0.6", linestyle="--", label="pruned trials")
+    ax.set(xlabel="environment steps", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    write_png_atomic(png, fig)
+    plt.close(fig)
+
+
+def build_sweep_report(sweep: str | Path) -> SweepReport:
+    """Write the report of the sweep in ``sweep`` into ``sweep/report/``.
+
+    Parameters
+    ----------
+    sweep
+        A folder written by `avos sweep --out`.
+
+    Raises
+    ------
+    AvosError
+        For a folder without a study.
+    """
+    sweep = Path(sweep)
+    study = open_study(sweep)
+    out = sweep / "report"
+    out.mkdir(exist_ok=True)
+    trials, importances, best = trials_table(study, sweep), importances_table(study), _best(study)
+    plot_history(study, out / "history.png")
+    plot_curves(study, sweep, out / "curves.png")
+    counts = {name: sum(t.state == s for t in study.trials) for s, name in STATES.items()}
+    summary = ", ".join(f"{n} {name}" for name, n in counts.items() if n)
+    chosen = (f"The best trial is {best.number} (validation success {best.value:.3f}); its config is "
+              f"{sweep / BEST_FILE}." if best else "No trial has completed yet.")  # fmt: skip
+    intro = (f"Study {study.study_name}: {summary}. Trial 0 is the config as given. {chosen} Values are "
+             "validation success on tasks of the training scans; no test scan is read.")  # fmt: skip
+    blocks = [
+        Block("h1", f"avos sweep: {sweep}"),
+        Block("p", intro),
+        Block("table", trials),
+        Block("h2", "Parameter importances"),
+        Block("table", importances) if isinstance(importances, Table) else Block("p", importances),
+        Block("h2", "Figures"),
+        Block("image", out / "history.png", "Optimisation history: each trial's value and the best so far."),
+        Block("image", out / "curves.png", "Validation curves of every trial (pruned ones dashed)."),
+    ]
+    markdown, page = out / "report.md", out / "report.html"
+    write_text_atomic(markdown, render_markdown(blocks, out, {}))
+    write_text_atomic(page, render_html(blocks, {}, title=f"avos sweep {sweep.name}"))
+    return SweepReport(trials, importances, best, markdown, page)
