@@ -88,12 +88,13 @@ def importances_table(study: optuna.Study) -> Table | str:
 
 
 def plot_history(study: optuna.Study, png: Path) -> None:
-    """Each trial's value against its number (pruned trials at their best validation, as crosses) and the best so
-    far."""
+    """Each trial's value against its number (pruned trials at their best validation, as crosses), the best so
+    far, and trial 0's value (the config as given) as a level to beat."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(6, 3.4))
     done = [t for t in study.trials if t.state == TrialState.COMPLETE]
@@ -107,6 +108,10 @@ def plot_history(study: optuna.Study, png: Path) -> None:
         xs.append(t.number)
         ys.append(best)
     ax.step(xs, ys, where="post", color="C3", label="best so far")
+    given = study.trials[0] if study.trials and study.trials[0].state == TrialState.COMPLETE else None
+    if given is not None:
+        ax.axhline(given.value, color="0.4", linestyle=":", label="trial 0: the config as given")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set(xlabel="trial", ylabel="validation success (training scans)", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
