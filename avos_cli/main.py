@@ -17,6 +17,7 @@ KEPT = {  # what a command stopped by Ctrl-C keeps, and how it goes on
     "cache-features": "the scans already cached are kept; the same command computes the rest",
     "train": "each seed's last checkpoint is kept; `avos train --resume RUN` goes on from it",
     "demo": "the finished stages are kept; the same command goes on from the stage it stopped in",
+    "sweep": "the finished trials are kept in SWEEP/study.db; the same command goes on and redoes the interrupted one",
 }
 KEPT_ELSE = "what was written before is kept; nothing half-written is left that looks whole"
 
@@ -75,6 +76,7 @@ from avos_cli import (  # noqa: E402
     evaluate,
     perception,
     report,
+    sweep,
     train,
     world,
 )
@@ -83,6 +85,7 @@ for group in (
     world,
     perception,
     train,
+    sweep,
     evaluate,
     baselines,
     report,

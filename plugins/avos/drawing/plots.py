@@ -1,5 +1,6 @@
-"""The matplotlib figures: exploration success (Fig. 4), target confidence while approaching (Fig. 5) and
-learning curves. Each takes the numbers it draws (summary dicts, curve rows) and writes one PNG atomically."""
+"""The matplotlib figures: exploration success (Fig. 4), target confidence while approaching (Fig. 5), learning
+curves, and a sweep's history and trial curves. Each takes the numbers it draws (summary dicts, curve rows) and
+writes one PNG atomically."""
 
 from __future__ import annotations
 
@@ -142,3 +143,46 @@ def plot_validation_curves(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     save_figure(fig, png)
+
+
+def plot_sweep_history(
+    complete: Sequence[tuple[int, float]], pruned: Sequence[tuple[int, float]], given: float | None, path: Path
+) -> None:
+    """A sweep's optimisation history: each complete trial's value against its number, pruned trials at their
+    best validation (crosses), the best so far, and ``given`` (trial 0, the config as given) as a level to beat."""
+    from matplotlib.ticker import MaxNLocator
+
+    fig, ax = pyplot().subplots(figsize=(6, 3.4))
+    ax.plot([n for n, _ in complete], [v for _, v in complete], "o", color="C0", label="complete")
+    ax.plot([n for n, _ in pruned], [v for _, v in pruned], "x", color="0.5",
+            label="pruned (best validation before it stopped)")  # fmt: skip
+    ordered = sorted(complete)
+    ax.step([n for n, _ in ordered], np.maximum.accumulate([v for _, v in ordered]) if ordered else [], where="post",
+            color="C3", label="best so far")  # fmt: skip
+    if given is not None:
+        ax.axhline(given, color="0.4", linestyle=":", label="trial 0: the config as given")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set(xlabel="trial", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, path)
+
+
+def plot_sweep_curves(
+    curves: Sequence[tuple[int, bool, Sequence[int], Sequence[float]]], best: int | None, path: Path
+) -> None:
+    """Every trial's validation curve, ``(trial number, pruned, env steps, success)``, against env steps:
+    complete trials in colour, pruned ones grey and dashed, trial ``best`` thick and black."""
+    fig, ax = pyplot().subplots(figsize=(7, 4.2))
+    for number, was_pruned, steps, success in curves:
+        if number == best:
+            ax.plot(steps, success, color="black", linewidth=2.5, label=f"trial {number} (best)", zorder=3)
+        elif was_pruned:
+            ax.plot(steps, success, color="0.6", linestyle="--", linewidth=1)
+        else:
+            ax.plot(steps, success, color=f"C{number % 10}", linewidth=1.2, label=f"trial {number}")
+    ax.plot([], [], color="0.6", linestyle="--", label="pruned trials")
+    ax.set(xlabel="environment steps", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    save_figure(fig, path)
