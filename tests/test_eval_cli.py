@@ -11,6 +11,7 @@ from avos.env import EnvConfig, SearchEnv
 from avos.evaluation import read_tasks
 from avos.evaluation.runner import check_tasks
 from avos.evaluation.search import evaluate_search
+from avos.evaluation.subtasks import evaluate_subtask
 from typer.testing import CliRunner
 
 from avos_cli.main import app
@@ -216,3 +217,22 @@ def test_the_agent_plays_batched_as_one_by_one_whatever_the_workers_or_neighbour
     assert backward[::-1] == forward
     # the episodes differ, so the comparisons have something to compare
     assert len({(r["reward"], r["first_in_view"], r["conf_10"]) for r in forward}) > 1
+
+
+def test_the_agent_terminates_batched_as_one_by_one(store, tmp_path, monkeypatch):
+    import avos.evaluation.runner as runner
+    from avos.evaluation.agent import DrqnPolicy
+
+    saved_agent(store, tmp_path / "run", previous_action=True)  # it sees the oracle's moves as its own
+    tasks = some_tasks(store, per_scan=4)
+    method = f"ours:{tmp_path / 'run'}"
+    monkeypatch.setattr(runner, "AGENT_BATCH", 5)
+    texts = []
+    for name, kwargs in [("one_by_one", {"batched": False}), ("batched", {}), ("two_workers", {"workers": 2})]:
+        evaluate_subtask("termination", store, tasks, [method], tmp_path / name, **kwargs)
+        texts.append((tmp_path / name / "episodes.csv").read_text())
+        monkeypatch.setattr(DrqnPolicy, "act", None)  # from here on, playing one by one would fail
+    assert texts[0] == texts[1] == texts[2]
+    with open(tmp_path / "batched" / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len({(r["declared"], r["oracle_steps"]) for r in rows}) > 1  # something to compare

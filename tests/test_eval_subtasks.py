@@ -7,7 +7,7 @@ from avos.env import Task, load_tables
 from avos.evaluation.subtasks import (
     evaluate_subtask,
     exploration_curve,
-    oracle_move,
+    oracle_moves,
     summarize_approaching,
     swap_targets,
 )
@@ -145,12 +145,14 @@ def test_approaching_protocol_splits_successes(store, tmp_path):
 
 def test_termination_oracle_climbs_and_stops_when_no_neighbour_rises(store):
     tables = load_tables(store)
-    path, image = [], 0
-    while (move := oracle_move(tables, image, ROW)) is not None:
+    path, taken, image = [], [], 0
+    while (move := int(oracle_moves(tables, np.array([image]), np.array([ROW]))[0])) >= 0:
         image = int(tables.next_pose[image * 7 + move])
         path.append(image)
+        taken.append(move)
     assert path == [2, 4, 6]  # P1, P2, P3 facing +x; P4 (0.6) and turning (0) are lower than P3's 0.7
-    assert oracle_move(tables, 8, ROW) == 2  # from P4 (0.6) backward to P3 (0.7)
+    # from P4 (0.6) backward to P3 (0.7); many poses at once, each on its own
+    assert oracle_moves(tables, np.array([8, 0, 6]), np.full(3, ROW)).tolist() == [2, taken[0], -1]
 
 
 def test_swapped_rows_alternate(store):

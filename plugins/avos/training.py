@@ -212,12 +212,16 @@ def greedy_policy(model: BaseAlgorithm) -> Callable[[dict, np.ndarray], np.ndarr
     return act
 
 
+def greedy_env(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig) -> VecEnv:
+    """One slot per task, as ``model`` sees them (its observation mode and input wrappers)."""
+    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, observation=observation_mode(model))
+    return agent_view(env, model.observation_space.spaces)
+
+
 def greedy_episodes(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig, confidence_steps: int = 0):
     """One greedy episode of ``model`` per task, all stepped together (one batched forward a step); the records
     of :func:`avos.env.play.play_tasks`."""
-    env = SearchVecEnv(tables, len(tasks), tasks=tasks, config=config, observation=observation_mode(model))
-    env = agent_view(env, model.observation_space.spaces)
-    return play_tasks(env, greedy_policy(model), confidence_steps)
+    return play_tasks(greedy_env(model, tables, tasks, config), greedy_policy(model), confidence_steps)
 
 
 def success_rate(model: BaseAlgorithm, tables, tasks: list[Task], config: EnvConfig) -> float:

@@ -15,9 +15,12 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES
+from avos.env.rules import DECLARE, NUM_ACTIONS
 
 # (observations, episode starts) -> one action per slot
 BatchPolicy = Callable[[dict, np.ndarray], np.ndarray]
+# poses -> the move each slot's guide makes from its pose, -1 where it stops
+BatchGuide = Callable[[np.ndarray], np.ndarray]
 
 
 def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list[dict]:
@@ -89,3 +92,43 @@ def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list
         }
         for i in range(n)
     ]
+
+
+def play_guided(venv: VecEnv, policy: BatchPolicy, guide: BatchGuide) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Move each slot as ``guide`` says while asking ``policy`` at every pose whether to declare (the termination
+    protocol): a slot ends when the policy's action is ``declare``, when the guide stops (-1) or at the budget.
+
+    Parameters
+    ----------
+    venv
+        As for :func:`play_tasks`; the policy sees the guide's moves as its previous actions (``VecPreviousAction``).
+    policy
+        Called once a step with the batch of observations and the episode-start flags; only ``declare`` or not
+        counts.
+    guide
+        The guide's moves from the slots' current poses (legal moves only).
+
+    Returns
+    -------
+    declared, steps, last
+        Per slot: whether the policy declared, the guide's moves made, and the pose it ended at.
+    """
+    base = venv.unwrapped
+    if base.tasks is None or len(base.tasks) != venv.num_envs:
+        raise ValueError("play_guided needs a SearchVecEnv with one task per slot.")
+    n = venv.num_envs
+    obs, starts = venv.reset(), np.ones(n, bool)
+    running, declared = np.ones(n, bool), np.zeros(n, bool)
+    steps, last = np.zeros(n, dtype=np.int64), base.poses.copy()
+    while running.any():
+        wants = policy(obs, starts) == DECLARE
+        poses = base.poses.copy()
+        moves = guide(poses)
+        declared |= running & wants
+        running &= ~wants & (moves >= 0)
+        last = np.where(running, base.tables.next_pose[poses * NUM_ACTIONS + np.maximum(moves, 0)], last)
+        obs, _, dones, _ = venv.step(np.where(running, moves, DECLARE))  # ended slots declare: ignored
+        steps += running
+        running &= ~dones  # at the budget
+        starts = dones
+    return declared, steps, last

@@ -7,10 +7,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
 
 from avos import AvosError
 from avos.env import EnvConfig, SearchTables, Task
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VisitCounts, target_row
+from avos.env.play import BatchPolicy
 from avos.env.rules import DECLARE, NUM_ACTIONS
 
 
@@ -124,13 +126,18 @@ class DrqnPolicy:
         self._chosen = int(np.asarray(action).reshape(-1)[0])
         return self._chosen
 
-    def search_episodes(self, tasks: list[Task], budget: int, confidence_steps: int) -> list[dict]:
-        """One greedy search episode per task, all stepped together (one batched forward a step): the same
-        episodes as ``reset``/``act`` one by one (:func:`avos.env.play.play_tasks` gives the records)."""
-        from avos.training import greedy_episodes
+    def batch_env(self, tasks: list[Task], budget: int) -> VecEnv:
+        """One slot per task, as the agent sees them (its input wrappers): for :meth:`batch_policy`, which plays
+        the same episodes as ``reset``/``act`` one by one."""
+        from avos.training import greedy_env
 
-        config = EnvConfig(budget=budget, verify_checksums=False)
-        return greedy_episodes(self.model, self._tables, tasks, config, confidence_steps)
+        return greedy_env(self.model, self._tables, tasks, EnvConfig(budget=budget, verify_checksums=False))
+
+    def batch_policy(self) -> BatchPolicy:
+        """The agent's greedy actions on a batch of :meth:`batch_env`'s observations, one forward pass a step."""
+        from avos.training import greedy_policy
+
+        return greedy_policy(self.model)
 
     def wants_to_declare(self, obs: dict, info: dict) -> bool:
         return self.act(obs, info) == DECLARE

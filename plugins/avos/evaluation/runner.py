@@ -24,6 +24,7 @@ import numpy as np
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS
 from avos.env import EnvConfig, SearchEnv, SearchTables, Task, load_tables
+from avos.env.play import play_tasks
 from avos.env.tasks import task_scans
 from avos.evaluation.methods import PolicyFactory, make_method
 from avos.fileio import write_text_atomic
@@ -115,14 +116,22 @@ def episode_columns(record: dict) -> dict:
     return {**columns, **confidences, "shortest": record["shortest"]}
 
 
+def search_batch(policy, tasks: Sequence[Task], budget: int, extras=None) -> list[dict]:
+    """The search episodes of a batched policy (its ``batch_env`` and ``batch_policy``), one per task stepped
+    together: the records of :func:`search_episode`."""
+    records = play_tasks(policy.batch_env(tasks, budget), policy.batch_policy(), CONFIDENCE_STEPS)
+    return [episode_columns(record) for record in records]
+
+
 # -- many episodes -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class EpisodeJob:
     """What every worker needs to run episodes of one method.
 
     ``store`` is the store folder (a worker loads the tasks' scans once); ``episode`` a top-level function
-    ``(env, policy, task, rng, extra) -> record`` and ``extras`` one value per task passed to it.
-    ``batched``: the policy plays search episodes many at once (its ``search_episodes``), not one by one.
+    ``(env, policy, task, rng, extra) -> record`` and ``extras`` one value per task passed to it. ``batch`` is
+    its batched counterpart ``(policy, tasks, budget, extras) -> records`` (None: there is none), used when
+    ``batched``: the policy (the trained agent) plays many episodes at once, one forward pass a step.
     """
 
     store: Path
@@ -133,6 +142,7 @@ class EpisodeJob:
     episode: Callable = search_episode
     factory: PolicyFactory = make_method
     extras: tuple | None = None
+    batch: Callable | None = search_batch
     batched: bool = False
 
 
@@ -171,8 +181,9 @@ def run_chunk(job: EpisodeJob, units: Sequence[tuple[int, int]]) -> list[dict]:
     tables, _ = _cached(job)
     if job.batched:
         tasks = [job.tasks[k] for k, _ in units]
-        records = policy_for(job).search_episodes(tasks, job.budget, CONFIDENCE_STEPS)
-        return [{"task": k, "repeat": r, **episode_columns(rec)} for (k, r), rec in zip(units, records, strict=True)]
+        extras = [job.extras[k] for k, _ in units] if job.extras is not None else None
+        records = job.batch(policy_for(job), tasks, job.budget, extras)
+        return [{"task": k, "repeat": r, **rec} for (k, r), rec in zip(units, records, strict=True)]
     env = SearchEnv(tables, tasks=job.tasks, config=EnvConfig(budget=job.budget, verify_checksums=False))
     policy = policy_for(job)
     records = []
@@ -198,6 +209,7 @@ class EpisodeRun:
     episode: Callable = search_episode
     factory: PolicyFactory = make_method
     extras: tuple | None = None
+    batch: Callable | None = search_batch
     batched: bool = True
     executor: str = "local"  # and ray_address: as for avos.parallel.run_units
     ray_address: str | None = None
@@ -220,11 +232,12 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
     jobs, units = {}, []
     for method in run.methods:
         job = EpisodeJob(
-            tables.path, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras
-        )
+            tables.path, tuple(run.tasks), method, run.seed, run.budget, run.episode, run.factory, run.extras,
+            run.batch,
+        )  # fmt: skip
         # unknown names and unloadable runs fail here, before any work starts
         policy = policy_for(job) if here else run.factory(method, tables)
-        batched = run.batched and run.episode is search_episode and hasattr(policy, "search_episodes")
+        batched = run.batched and run.batch is not None and hasattr(policy, "batch_env")
         jobs[method] = dataclasses.replace(job, batched=batched)
     total = sum(len(run.tasks) * repeats_of(m, run.repeats_random) for m in run.methods)
     chunk = max(1, min(25, math.ceil(total / max(1, 4 * run.workers))))

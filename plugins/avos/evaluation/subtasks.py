@@ -25,6 +25,7 @@ from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, NUM_INSTANCES, TEST_OBJECTS, group_of
 from avos.drawing.plots import plot_approaching, plot_exploration
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
+from avos.env.play import play_guided
 from avos.evaluation.methods import factory_settings, make_method
 from avos.evaluation.names import method_label
 from avos.evaluation.runner import (
@@ -127,17 +128,30 @@ def swap_targets(tables: SearchTables, tasks: Sequence[Task], seed: int) -> tupl
     return swapped, visible
 
 
-def oracle_move(tables: SearchTables, image: int, row: int) -> int | None:
-    """The move to the neighbour where class ``row``'s confidence rises most, None when none rises."""
+def oracle_moves(tables: SearchTables, images: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Per (image, class row): the move to the neighbour where the class's confidence rises most, -1 when none
+    rises (ties: the lowest action number)."""
     moves = np.arange(1, NUM_ACTIONS)
-    keys = image * NUM_ACTIONS + moves
-    legal = tables.legal[keys]
-    if not legal.any():
-        return None
-    here = tables.objects[image, row, 4]
-    there = np.where(legal, tables.objects[tables.next_pose[keys], row, 4], -np.inf)
-    best = int(np.argmax(there))  # ties: the lowest action number
-    return int(moves[best]) if there[best] > here else None
+    keys = np.asarray(images)[:, None] * NUM_ACTIONS + moves
+    rows = np.asarray(rows)
+    here = tables.objects[images, rows, 4]
+    there = np.where(tables.legal[keys], tables.objects[tables.next_pose[keys], rows[:, None], 4], -np.inf)
+    best = np.argmax(there, axis=1)
+    return np.where(there[np.arange(len(rows)), best] > here, moves[best], -1)
+
+
+def termination_record(tables: SearchTables, task: Task, visible: str, declared: bool, steps: int, last: int) -> dict:
+    """A termination episode's CSV columns: it declared or not after the oracle's ``steps`` moves, ending at
+    global image ``last``."""
+    swapped = task.target != visible
+    return {
+        "visible": visible,
+        "swapped": swapped,
+        "declared": declared,
+        "success": declared != swapped,
+        "oracle_steps": steps,
+        "confidence_end": float(tables.objects[last, INSTANCE_IDS[visible] - 1, 4]),
+    }
 
 
 def termination_episode(env: SearchEnv, policy, task: Task, rng: np.random.Generator, visible: str) -> dict:
@@ -145,29 +159,34 @@ def termination_episode(env: SearchEnv, policy, task: Task, rng: np.random.Gener
     tables = env.tables
     obs, info = env.reset(options={"task": task})
     policy.reset(info, rng)
-    swapped = task.target != visible
-    row = INSTANCE_IDS[visible] - 1
+    row = np.array([INSTANCE_IDS[visible] - 1])
     scan = tables.scan_index(task.scan)
     steps, declared = 0, False
     while True:
         if policy.wants_to_declare(obs, info):
             declared = True
             break
-        move = oracle_move(tables, tables.image_index(scan, info["image"]), row)
-        if move is None:
+        move = int(oracle_moves(tables, np.array([tables.image_index(scan, info["image"])]), row)[0])
+        if move < 0:
             break
         obs, _, terminated, truncated, info = env.step(move)
         steps += 1
         if terminated or truncated:
             break
-    return {
-        "visible": visible,
-        "swapped": swapped,
-        "declared": declared,
-        "success": declared != swapped,
-        "oracle_steps": steps,
-        "confidence_end": float(tables.objects[tables.image_index(scan, info["image"]), row, 4]),
-    }
+    return termination_record(tables, task, visible, declared, steps, tables.image_index(scan, info["image"]))
+
+
+def termination_batch(policy, tasks: Sequence[Task], budget: int, visible: Sequence[str]) -> list[dict]:
+    """The termination episodes of a batched policy, one per task stepped together: those of
+    :func:`termination_episode`."""
+    env = policy.batch_env(tasks, budget)
+    tables = env.unwrapped.tables
+    rows = np.array([INSTANCE_IDS[v] - 1 for v in visible])
+    declared, steps, last = play_guided(env, policy.batch_policy(), lambda poses: oracle_moves(tables, poses, rows))
+    return [
+        termination_record(tables, task, v, bool(d), int(k), int(p))
+        for task, v, d, k, p in zip(tasks, visible, declared, steps, last, strict=True)
+    ]
 
 
 def summarize_termination(rows: Sequence[dict], methods: Sequence[str]) -> dict:
@@ -189,7 +208,7 @@ def _approaching_run(run: EpisodeRun, tables: SearchTables, seed: int) -> None:
 
 def _termination_run(run: EpisodeRun, tables: SearchTables, seed: int) -> None:
     run.tasks, visible = swap_targets(tables, run.tasks, seed)
-    run.episode, run.extras = termination_episode, tuple(visible)
+    run.episode, run.batch, run.extras = termination_episode, termination_batch, tuple(visible)
 
 
 @dataclass(frozen=True)
@@ -238,6 +257,7 @@ def evaluate_subtask(
     where: str = "task list",
     on_progress: Callable[[int, int], None] | None = None,
     scenario: str | None = None,
+    batched: bool = True,
     executor: str = "local",
     ray_address: str | None = None,
 ) -> EvaluationSummary:
@@ -247,7 +267,8 @@ def evaluate_subtask(
     episode length (approaching always runs 10 actions, termination until the oracle stops), and so are
     ``executor`` and ``ray_address``. ``scenario``
     (a split of the store, e.g. ``test_arrangement``, where the paper runs its subtasks) keeps only the
-    tasks in that split's scans; None keeps all.
+    tasks in that split's scans; None keeps all. ``batched`` lets the trained agent play many episodes at once
+    (the same episodes as one by one).
     """
     if kind not in SUBTASKS:
         raise AvosError(f"unknown subtask {kind!r}; use one of {', '.join(KINDS)}.")
@@ -261,7 +282,7 @@ def evaluate_subtask(
         if not tasks:
             raise AvosError(f"{where}: no task is in a scan of {scenario}; give that scenario's tasks.")
     run = EpisodeRun(tables, list(tasks), list(methods), seed, repeats_random, budget, workers, factory=factory,
-                     on_progress=on_progress, executor=executor, ray_address=ray_address)  # fmt: skip
+                     on_progress=on_progress, batched=batched, executor=executor, ray_address=ray_address)  # fmt: skip
     if protocol.prepare is not None:
         protocol.prepare(run, tables, seed)
     rows = run_episodes(run)
