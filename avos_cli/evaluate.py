@@ -10,9 +10,9 @@ from avos.config import load_config
 from avos.dataset import open_world
 from avos.evaluation import read_tasks, write_tasks
 from avos.evaluation.methods import MethodFactory
+from avos.evaluation.metrics import ConfidenceCurve, Rate, SearchStats
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.subtasks import KINDS, evaluate_subtask
-from avos.evaluation.summary import Rate
 from avos.evaluation.tasks import make_test_tasks
 
 from avos_cli.console import console, number_table, progress
@@ -78,10 +78,10 @@ def eval_command(
             if len(s["by"]) > 1:  # a scenario of one difficulty would repeat its row
                 groups += [(f"  {difficulty}", r["all"]) for difficulty, r in s["by"].items()]
         for group, r in groups:
-            rate = Rate.from_json(r)
-            lo, hi = rate.success_rate_ci
-            table.add_row(name, group, str(rate.episodes), _num(rate.success_rate), f"{_num(lo)}–{_num(hi)}",
-                          _num(r["mean_success_length"], 1), _num(r["spl"]))  # fmt: skip
+            stats = SearchStats.from_json(r)
+            lo, hi = stats.success_rate_ci
+            table.add_row(name, group, str(stats.episodes), _num(stats.success_rate), f"{_num(lo)}–{_num(hi)}",
+                          _num(stats.mean_success_length, 1), _num(stats.spl))  # fmt: skip
     console.print(table)
     console.print(f"Intervals {summary.intervals}; none for fewer than 2 episodes.")
     console.print(f"Wrote {out / 'episodes.csv'} and {out / 'summary.json'}")
@@ -117,9 +117,9 @@ def eval_subtasks_command(
     for name, result in summary.methods.items():
         for group, r in result.items():
             if kind == "approaching":
-                if isinstance(r, dict) and r["mean_confidence"] is not None:
-                    curve = r["mean_confidence"]
-                    table.add_row(name, group, str(r["episodes"]), f"{curve[0]:.3f} → {curve[-1]:.3f}", "")
+                if isinstance(r, dict) and (part := ConfidenceCurve.from_json(r)).mean_confidence is not None:
+                    curve = part.mean_confidence
+                    table.add_row(name, group, str(part.episodes), f"{curve[0]:.3f} → {curve[-1]:.3f}", "")
                 continue
             rate = Rate.from_json(r)
             lo, hi = rate.success_rate_ci

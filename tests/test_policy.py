@@ -5,7 +5,8 @@ import json
 import pytest
 from avos import AvosError
 from avos.evaluation.methods import make_method
-from avos.evaluation.summary import EvaluationSummary, Rate
+from avos.evaluation.metrics import Rate
+from avos.evaluation.summary import EvaluationSummary
 from avos.policy import MethodSpec, UnknownMethodError, agent_id, expand_seeds, parse_method
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
@@ -60,6 +61,78 @@ def mean_interval(
     return mean, max(bounds[0], mean - half), min(bounds[1], mean + half)
 
 
+@dataclass(frozen=True)
+class Rate:
+    """A success rate and its 95% Wilson interval; None where undefined (no episodes)."""
+
+    episodes: int
+    success_rate: float | None
+    success_rate_ci: tuple[float | None, float | None]
+
+    @classmethod
+    def of(cls, successes: int, episodes: int) -> Rate:
+        """The rate of ``successes`` in ``episodes``."""
+        if not episodes:
+            return cls(0, None, (None, None))
+        return cls(episodes, successes / episodes, wilson_interval(successes, episodes))
+
+    @classmethod
+    def from_json(cls, data: dict) -> Rate:
+        """The rate of a summary's result (any protocol's: a search group's other keys are ignored here)."""
+        lo, hi = data["success_rate_ci"]
+        return cls(int(data["episodes"]), data["success_rate"], (lo, hi))
+
+    def to_json(self) -> dict:
+        lo, hi = self.success_rate_ci
+        return {"episodes": self.episodes, "success_rate": self.success_rate, "success_rate_ci": [lo, hi]}
+
+
+@dataclass(frozen=True)
+class SearchStats(Rate):
+    """A search group's figures (:func:`episode_summary`): the rate, successes, mean successful length and SPL,
+    each with its 95% interval (None where undefined)."""
+
+    successes: int = 0
+    mean_success_length: float | None = None
+    mean_success_length_ci: tuple[float | None, float | None] = (None, None)
+    spl: float | None = None
+    spl_ci: tuple[float | None, float | None] = (None, None)
+
+    @classmethod
+    def from_json(cls, data: dict) -> SearchStats:
+        rate = Rate.from_json(data)
+        lo, hi = data["mean_success_length_ci"]
+        spl_lo, spl_hi = data["spl_ci"]
+        return cls(rate.episodes, rate.success_rate, rate.success_rate_ci, int(data["successes"]),
+                   data["mean_success_length"], (lo, hi), data["spl"], (spl_lo, spl_hi))  # fmt: skip
+
+    def to_json(self) -> dict:
+        (length_lo, length_hi), (spl_lo, spl_hi) = self.mean_success_length_ci, self.spl_ci
+        return {
+            **super().to_json(),
+            "successes": self.successes,
+            "mean_success_length": self.mean_success_length,
+            "mean_success_length_ci": [length_lo, length_hi],
+            "spl": self.spl,
+            "spl_ci": [spl_lo, spl_hi],
+        }
+
+
+@dataclass(frozen=True)
+class ConfidenceCurve:
+    """The mean target confidence at the start and after each action over ``episodes`` (None without any)."""
+
+    episodes: int
+    mean_confidence: list[float] | None
+
+    @classmethod
+    def from_json(cls, data: dict) -> ConfidenceCurve:
+        return cls(int(data["episodes"]), data["mean_confidence"])
+
+    def to_json(self) -> dict:
+        return {"episodes": self.episodes, "mean_confidence": self.mean_confidence}
+
+
 def spl(success: bool, shortest: int, taken: int) -> float:
     """Success weighted by path length: ``success · shortest / max(shortest, taken)`` (0 when unreachable)."""
     if not success or shortest <= 0:
@@ -81,16 +154,9 @@ def episode_summary(episodes: Sequence[dict]) -> dict:
     length, length_lo, length_hi = mean_interval([e["steps"] for e in wins], bounds=(1.0, math.inf))
     spls = [spl(e["success"], e["shortest"], e["steps"]) for e in episodes]
     spl_mean, spl_lo, spl_hi = mean_interval(spls, bounds=(0.0, 1.0))
-    return {
-        "episodes": n,
-        "successes": len(wins),
-        "success_rate": _finite(len(wins) / n if n else math.nan),
-        "success_rate_ci": [_finite(rate_lo), _finite(rate_hi)],
-        "mean_success_length": _finite(length),
-        "mean_success_length_ci": [_finite(length_lo), _finite(length_hi)],
-        "spl": _finite(spl_mean),
-        "spl_ci": [_finite(spl_lo), _finite(spl_hi)],
-    }
+    rate = _finite(len(wins) / n if n else math.nan), (_finite(rate_lo), _finite(rate_hi))
+    lengths = _finite(length), (_finite(length_lo), _finite(length_hi))
+    return SearchStats(n, *rate, len(wins), *lengths, _finite(spl_mean), (_finite(spl_lo), _finite(spl_hi))).to_json()
 
 
 def grouped(episodes: Iterable[dict], keys: Sequence[Callable[[dict], str]], summary=episode_summary) -> dict:

@@ -27,6 +27,7 @@ from avos.drawing.plots import plot_approaching, plot_exploration
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
 from avos.env.play import play_guided
 from avos.evaluation.methods import factory_settings, make_method
+from avos.evaluation.metrics import ConfidenceCurve, Rate
 from avos.evaluation.names import method_label
 from avos.evaluation.runner import (
     CONFIDENCE_COLUMNS,
@@ -37,7 +38,7 @@ from avos.evaluation.runner import (
     scan_groups,
     write_csv,
 )
-from avos.evaluation.summary import EvaluationSummary, Rate
+from avos.evaluation.summary import EvaluationSummary
 from avos.policy import expand_seeds, parse_method
 
 APPROACH_BELOW = 0.5  # Fig. 5 averages the tasks whose initial confidence is below this
@@ -89,12 +90,10 @@ def summarize_approaching(rows: Sequence[dict], methods: Sequence[str]) -> dict:
             "unsuccessful": [r for r in low if not r["success"]],
         }
         out[method] = {
-            name: {
-                "episodes": len(members),
-                "mean_confidence": [round(float(x), 6) for x in confidence_curves(members).mean(0)]
-                if members
-                else None,
-            }
+            name: ConfidenceCurve(
+                len(members),
+                [round(float(x), 6) for x in confidence_curves(members).mean(0)] if members else None,
+            ).to_json()
             for name, members in parts.items()
         }
         out[method]["share_successful"] = len(parts["successful"]) / len(low) if low else None

@@ -1,8 +1,10 @@
 """One schema for what every evaluation writes to ``summary.json`` and what the report and the CLI read back.
 
 :class:`EvaluationSummary` is the file: which protocol, store, proposals, seed, budget and tasks, the baselines'
-settings, and per method the protocol's results. Every success rate in those results is a :class:`Rate`
-(``episodes``, ``success_rate``, ``success_rate_ci``), whichever protocol wrote it.
+settings, and per method the protocol's results, built from the typed results of :mod:`avos.evaluation.metrics`:
+every success rate is a :class:`~avos.evaluation.metrics.Rate` (``episodes``, ``success_rate``,
+``success_rate_ci``) whichever protocol wrote it, a search group a :class:`~avos.evaluation.metrics.SearchStats`,
+an approaching curve a :class:`~avos.evaluation.metrics.ConfidenceCurve`.
 """
 
 from __future__ import annotations
@@ -13,36 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from avos import AvosError
-from avos.evaluation.metrics import wilson_interval
 from avos.fileio import write_json_atomic
 
 PROTOCOLS = ("search", "exploration", "approaching", "termination")
-
-
-@dataclass(frozen=True)
-class Rate:
-    """A success rate and its 95% Wilson interval; None where undefined (no episodes)."""
-
-    episodes: int
-    success_rate: float | None
-    success_rate_ci: tuple[float | None, float | None]
-
-    @classmethod
-    def of(cls, successes: int, episodes: int) -> Rate:
-        """The rate of ``successes`` in ``episodes``."""
-        if not episodes:
-            return cls(0, None, (None, None))
-        return cls(episodes, successes / episodes, wilson_interval(successes, episodes))
-
-    @classmethod
-    def from_json(cls, data: dict) -> Rate:
-        """The rate of a summary's result (any protocol's: search groups carry more keys, ignored here)."""
-        lo, hi = data["success_rate_ci"]
-        return cls(int(data["episodes"]), data["success_rate"], (lo, hi))
-
-    def to_json(self) -> dict:
-        lo, hi = self.success_rate_ci
-        return {"episodes": self.episodes, "success_rate": self.success_rate, "success_rate_ci": [lo, hi]}
 
 
 @dataclass(frozen=True)

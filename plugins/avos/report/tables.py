@@ -14,8 +14,8 @@ import html
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from avos.evaluation.metrics import ConfidenceCurve, Rate, SearchStats
 from avos.evaluation.names import method_label, method_order
-from avos.evaluation.summary import Rate
 from avos.policy import parse_method
 from avos.report.inputs import (
     EvalOutput,
@@ -182,8 +182,8 @@ def search_cells(result: dict | None) -> list[Cell]:
     if result is None:
         return [Cell("–"), Cell("–")]
     return [
-        rate_cell(Rate.from_json(result)),
-        length_cell(result["mean_success_length"], result["mean_success_length_ci"]),
+        rate_cell(stats := SearchStats.from_json(result)),
+        length_cell(stats.mean_success_length, stats.mean_success_length_ci),
     ]
 
 
@@ -339,8 +339,8 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
             result = r.methods[method]
             parts = ("all", "successful", "unsuccessful") if parse_method(method).is_agent else ("all",)
             for part in parts:
-                p = result[part]
-                curve = p["mean_confidence"] or [None]
+                p = ConfidenceCurve.from_json(result[part])
+                curve = p.mean_confidence or [None]
                 share = result.get("share_successful")
                 if share is not None and part == "unsuccessful":
                     share = 1 - share
@@ -348,7 +348,7 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
                     [
                         Cell(label + suffix if part == "all" else ""),
                         Cell(part),
-                        Cell(str(p["episodes"])),
+                        Cell(str(p.episodes)),
                         Cell("" if part == "all" else fmt_rate(share)),
                         Cell(fmt_rate(curve[0])),
                         Cell(fmt_rate(curve[-1])),
