@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from avos.env import Task
 from avos.evaluation.methods import make_method
 from avos.evaluation.runner import EpisodeRun, check_tasks, run_episodes
+from avos.policy import expand_seeds
 
 
 @dataclass(frozen=True)
@@ -65,11 +66,11 @@ def profile_eval(
     Parameters
     ----------
     store
-        The feature store folder (or loaded tables, with ``workers=1``).
+        The feature store folder.
     tasks, where
         The task list and its name for error messages (bad rows are refused before any episode runs).
     methods
-        Method names (``ours:RUN``, ``random``, ``random-threshold``, ``bayesian``, ...), timed one by one.
+        Method ids (``ours:RUN``, ``ours:RUN/seed_*``, ``random``, ``bayesian``, ...), timed one by one.
     seed, repeats_random, budget, workers
         As for ``avos eval``: episode seed, repeats of random methods, actions per episode, worker processes.
     factory
@@ -88,7 +89,7 @@ def profile_eval(
     """
     tables = check_tasks(store, tasks, where)
     profiles = []
-    for method in methods:
+    for method in expand_seeds(methods):
         run = EpisodeRun(tables, list(tasks), [method], seed, repeats_random, budget, workers, factory=factory,
                          batched=batched, executor=executor, ray_address=ray_address)  # fmt: skip
         start, cpu = time.perf_counter(), time.process_time()
