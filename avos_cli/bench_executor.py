@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import statistics
+import tempfile
+import time
 from pathlib import Path
 
 import typer
@@ -25,7 +27,7 @@ def bench_executor(
     the wall time of the same evaluation on each."""
     from avos.env.bench import machine
     from avos.evaluation import read_tasks
-    from avos.evaluation.bench import profile_eval
+    from avos.evaluation.search import evaluate_search
     from avos.parallel_bench import unit_overhead
     from avos.parallel_ray import import_ray
 
@@ -45,14 +47,16 @@ def bench_executor(
         if store:
             times = []
             for _ in range(repeats):
-                profiles = profile_eval(store, read_tasks(tasks), names, workers=workers, executor=executor,
-                                        ray_address=ray_address)  # fmt: skip
-                times.append(sum(p.seconds for p in profiles))
+                with tempfile.TemporaryDirectory(prefix="avos-bench-executor-") as out:
+                    start = time.perf_counter()
+                    evaluate_search(store, read_tasks(tasks), names, Path(out), workers=workers, executor=executor,
+                                    ray_address=ray_address)  # fmt: skip
+                    times.append(time.perf_counter() - start)
             cells.append(f"{statistics.median(times):.2f}")
         table.add_row(*cells)
     console.print(table)
     cpus = ray.cluster_resources().get("CPU", 0)
-    timed = f"eval: {', '.join(names)} on {tasks} ({store}); " if store else ""
+    timed = f"eval wall s: `avos eval` of {', '.join(names)} on {tasks} ({store}) in this process; " if store else ""
     console.print(
         f"machine: {machine()}; Ray {ray.__version__} with {cpus:g} CPUs; start s: Ray's start, once per command "
         f"(the local pool starts inside its first unit); {timed}load average {load_before:.1f} at the start, "

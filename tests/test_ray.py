@@ -33,6 +33,7 @@ from typer.testing import CliRunner  # noqa: E402
 from avos_cli.main import app  # noqa: E402
 
 pytestmark = pytest.mark.ray
+CI_CONFIG = Path(__file__).parents[1] / "configs" / "ci.yaml"
 TRAIN = ["train.total_steps=200", "train.n_envs=4", "train.validation_tasks=4", "train.validate_every=100",
          "train.checkpoint_every=100", "env.budget=20", "train.threads=1"]  # fmt: skip
 
@@ -95,12 +96,13 @@ def learned(curve_csv):
     return [{k: v for k, v in row.items() if k != "minutes"} for row in csv.DictReader(open(curve_csv))]
 
 
-def test_two_seeds_on_ray_learn_what_they_learn_locally(tmp_path):
-    store = write_synthetic_store(tmp_path / "store", {"train": ["Home_001_1", "Home_002_1"]})
+def test_two_seeds_on_ray_learn_what_they_learn_locally(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # relative paths: the Ray workers' folder is not this one unless they go there
+    write_synthetic_store("store", {"train": ["Home_001_1", "Home_002_1"]})
     progress = set()
-    on_ray = train("configs/ci.yaml", store, tmp_path / "ray", TRAIN, seeds=2, executor="ray",
+    on_ray = train(CI_CONFIG, "store", "ray", TRAIN, seeds=2, executor="ray",
                    on_progress=lambda seed, p: progress.add((seed, p["steps"])))  # fmt: skip
-    local = train("configs/ci.yaml", store, tmp_path / "local", TRAIN, seeds=2)
+    local = train(CI_CONFIG, "store", "local", TRAIN, seeds=2)
     assert on_ray["kept_seed"] == local["kept_seed"]
     for seed in (0, 1):
         runs = [tmp_path / run / f"seed_{seed}" for run in ("ray", "local")]
@@ -180,7 +182,7 @@ def test_without_ray_the_command_says_how_to_install_it(monkeypatch, tmp_path):
 
 def test_a_gpu_seed_is_refused_before_anything_starts_where_ray_has_no_gpu(tmp_path):
     store = write_synthetic_store(tmp_path / "store", {"train": ["Home_001_1"]})
-    result = invoke("train", "--config", "configs/ci.yaml", "--store", store, "--out", tmp_path / "run",
+    result = invoke("train", "--config", CI_CONFIG, "--store", store, "--out", tmp_path / "run",
                     "--set", "train.device=cuda", "--executor", "ray")  # fmt: skip
     assert result.exit_code == 2
     message = " ".join(result.output.split())
