@@ -87,6 +87,8 @@ def run_on_ray(
     fn: Callable, units: list[tuple], address: str | None, cpus: float, gpus: float
 ) -> Iterator[tuple[int, Any]]:
     """:func:`avos.parallel.run_units` on Ray: yield ``(index, result)`` as each unit finishes."""
+    if not units:  # e.g. a resumed make-world with every scan done: no Ray to start
+        return
     ray = connect(address)
     require_node(ray, cpus, gpus, "--executor ray")
     task = ray.remote(_run_unit).options(num_cpus=cpus, num_gpus=gpus, max_retries=RETRIES, retry_exceptions=False)
