@@ -22,6 +22,16 @@ def test_a_folder_that_is_no_world_leaves_no_folder(tmp_path):
     assert not out.exists()
 
 
+def test_with_ray_every_parallel_stage_runs_on_the_cluster(tmp_path):
+    stages = demo_stages(tmp_path, True, 0, 2, None, "ray", "10.0.0.1:6379")
+    parallel = [args for _, args, _ in stages if "--workers" in args or args[0] == "train"]
+    assert {args[0] for args in parallel} == {"make-world", "cache-features", "train", "eval", "eval-subtasks"}
+    for args in parallel:
+        assert args[args.index("--executor") + 1] == "ray" and args[args.index("--ray-address") + 1] == "10.0.0.1:6379"
+    local = demo_stages(tmp_path, True, 0, 2, None)
+    assert not any("--executor" in args for _, args, _ in local)  # the local demo's commands are unchanged
+
+
 def test_world_stats_stage_feeds_the_report(tmp_path):
     for world in (None, tmp_path / "avd"):
         stages = {name: (args, product) for name, args, product in demo_stages(tmp_path, True, 0, 1, world)}
@@ -31,13 +41,3 @@ def test_world_stats_stage_feeds_the_report(tmp_path):
         assert report[report.index("--world-stats") + 1] == str(product)
         names = list(stages)
         assert names.index("world-stats") < names.index("classifier")  # early: a wrong world shows at once
-
-
-def test_with_ray_every_parallel_stage_runs_on_the_cluster(tmp_path):
-    stages = demo_stages(tmp_path, True, 0, 2, None, "ray", "10.0.0.1:6379")
-    parallel = [args for _, args, _ in stages if "--workers" in args or args[0] == "train"]
-    assert {args[0] for args in parallel} == {"make-world", "cache-features", "train", "eval", "eval-subtasks"}
-    for args in parallel:
-        assert args[args.index("--executor") + 1] == "ray" and args[args.index("--ray-address") + 1] == "10.0.0.1:6379"
-    local = demo_stages(tmp_path, True, 0, 2, None)
-    assert not any("--executor" in args for _, args, _ in local)  # the local demo's commands are unchanged
