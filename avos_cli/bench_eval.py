@@ -27,8 +27,11 @@ def bench_eval(
     one_by_one: bool = typer.Option(
         False, "--one-by-one", help="Play the trained agent one episode at a time (as before batching), to compare."
     ),
+    kind: str = typer.Option(
+        "search", help="The protocol timed: search, exploration, approaching or termination (approach tasks)."
+    ),
 ) -> None:
-    """Where search evaluation time goes: each method's episodes over the task list, timed one method at a time."""
+    """Where evaluation time goes: each method's episodes over the task list, timed one method at a time."""
     from avos.baselines import BaselinesConfig
     from avos.config import load_config
     from avos.env.bench import machine
@@ -46,13 +49,13 @@ def bench_eval(
     pool = f"{workers} worker(s)" if executor == "local" else "Ray tasks"
     console.print(f"{len(task_list)} tasks of {tasks}, {pool}, random methods ×{repeats_random}")
     columns = ("method", "episodes", "env steps", "wall s", "steps/s") + (("CPU s",) if workers == 1 else ())
-    table = number_table("search evaluation, per method", columns)
+    table = number_table(f"{kind} evaluation, per method", columns)
     with console.status("running") as status:
         profiles = profile_eval(
             store, task_list, names, seed=seed, repeats_random=repeats_random, budget=budget, workers=workers,
             factory=MethodFactory(load_config(BaselinesConfig, baselines_config, set_)), where=str(tasks),
             on_method=lambda p: status.update(f"{p.method}: {p.seconds:.1f} s; running the next"),
-            batched=not one_by_one, executor=executor, ray_address=ray_address,
+            batched=not one_by_one, executor=executor, ray_address=ray_address, kind=kind,
         )  # fmt: skip
     total = MethodProfile(
         "all",

@@ -39,3 +39,17 @@ def test_bench_eval_command_prints_each_method(store, tmp_path):
     assert re.search(r"random-threshold\s*│\s*6\s*│", result.output), result.output  # 3 tasks × 2 repeats
     result = CliRunner().invoke(app, [*args, "--methods", "random,nonsense"])
     assert result.exit_code == 2 and "nonsense" in result.output
+
+
+def test_a_subtask_is_profiled_with_its_own_episodes(store):
+    from avos import AvosError
+    from avos.evaluation.subtasks import evaluate_subtask
+
+    tasks = some_tasks(store, per_scan=2)
+    profile = profile_eval(store, tasks, ["coin"], budget=15, factory=coin_factory, kind="termination")[0]
+    summary = evaluate_subtask("termination", store, tasks, ["coin"], store.parent / "term", factory=coin_factory)
+    assert profile.episodes == summary.methods["coin"]["all"]["episodes"] == len(tasks)
+    search = profile_eval(store, tasks, ["coin"], budget=15, factory=coin_factory)[0]
+    assert profile.steps != search.steps  # the oracle's moves, not the search episodes
+    with pytest.raises(AvosError, match="unknown protocol 'nope'"):
+        profile_eval(store, tasks, ["coin"], kind="nope")

@@ -11,9 +11,11 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from avos import AvosError
 from avos.env import Task
 from avos.evaluation.methods import make_method
 from avos.evaluation.runner import EpisodeRun, check_tasks, run_episodes
+from avos.evaluation.subtasks import KINDS, SUBTASKS
 from avos.policy import expand_seeds
 
 
@@ -60,8 +62,9 @@ def profile_eval(
     batched: bool = True,
     executor: str = "local",
     ray_address: str | None = None,
+    kind: str = "search",
 ) -> list[MethodProfile]:
-    """Run the search protocol's episodes of each method in turn and time them.
+    """Run a protocol's episodes of each method in turn and time them.
 
     Parameters
     ----------
@@ -81,21 +84,29 @@ def profile_eval(
         As for ``avos eval``: the trained agent plays many episodes at once; False times it one by one.
     executor, ray_address
         As for ``avos eval``: local worker processes or Ray tasks.
+    kind
+        ``search`` or a subtask (:data:`avos.evaluation.subtasks.KINDS`), whose episodes are timed instead.
 
     Returns
     -------
     list of MethodProfile
         One per method, in the order given.
     """
+    if kind != "search" and kind not in SUBTASKS:
+        raise AvosError(f"unknown protocol {kind!r}; use search or one of {', '.join(KINDS)}.")
+    prepare = SUBTASKS[kind].prepare if kind in SUBTASKS else None
+    steps = SUBTASKS[kind].steps if kind in SUBTASKS else "steps"
     tables = check_tasks(store, tasks, where)
     profiles = []
     for method in expand_seeds(methods):
         run = EpisodeRun(tables, list(tasks), [method], seed, repeats_random, budget, workers, factory=factory,
                          batched=batched, executor=executor, ray_address=ray_address)  # fmt: skip
+        if prepare is not None:
+            prepare(run, tables, seed)
         start, cpu = time.perf_counter(), time.process_time()
         rows = run_episodes(run)
         seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
-        profile = MethodProfile(method, len(rows), sum(int(r["steps"]) for r in rows), seconds, cpu)
+        profile = MethodProfile(method, len(rows), sum(int(r[steps]) for r in rows), seconds, cpu)
         profiles.append(profile)
         if on_method is not None:
             on_method(profile)

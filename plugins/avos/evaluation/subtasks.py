@@ -215,13 +215,15 @@ class Subtask:
     """How a subtask protocol runs and what it writes.
 
     ``prepare(run, tables, seed)`` turns the search episodes of ``run`` into the protocol's; ``summarize(rows,
-    methods, budget)`` gives the summary's per-method results; ``plot(results, path)`` draws ``figure``.
+    methods, budget)`` gives the summary's per-method results; ``plot(results, path)`` draws ``figure``;
+    ``steps`` is the CSV column that counts an episode's env steps.
     """
 
     summarize: Callable[[Sequence[dict], Sequence[str], int], dict]
     prepare: Callable[[EpisodeRun, SearchTables, int], None] | None = None
     plot: Callable[[dict, Path], None] | None = None
     figure: str | None = None
+    steps: str = "steps"
 
 
 def _plot_exploration(results: dict, path: Path) -> None:
@@ -237,7 +239,8 @@ SUBTASKS = {
     "exploration": Subtask(summarize_exploration, plot=_plot_exploration, figure="fig4_exploration.png"),
     "approaching": Subtask(lambda rows, methods, budget: summarize_approaching(rows, methods), _approaching_run,
                            _plot_approaching, "fig5_approaching.png"),
-    "termination": Subtask(lambda rows, methods, budget: summarize_termination(rows, methods), _termination_run),
+    "termination": Subtask(lambda rows, methods, budget: summarize_termination(rows, methods), _termination_run,
+                           steps="oracle_steps"),
 }  # fmt: skip
 KINDS = tuple(SUBTASKS)
 
