@@ -293,10 +293,10 @@ def sweep(
                             "the command that started it, or give another --out.")  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     with _folder_lock(out):
-        sampler = optuna.samplers.TPESampler(n_startup_trials=settings.startup_trials, seed=cfg.train.seed)
         pruner = (settings, cfg.train.validate_every)
-        study = optuna.create_study(storage=_storage(out), study_name=name, direction="maximize", sampler=sampler,
-                                    pruner=_pruner(*pruner), load_if_exists=True)  # fmt: skip
+        study = optuna.create_study(
+            storage=_storage(out), study_name=name, direction="maximize", pruner=_pruner(*pruner), load_if_exists=True
+        )
         if not study.trials:  # trial 0: the config itself
             study.enqueue_trial({k: _value(cfg.model_dump(mode="json"), k) for k in distributions})
         _redo_interrupted(study, out)
@@ -307,7 +307,7 @@ def sweep(
             )
             batch = [study.ask(distributions) for _ in range(min(workers, trials - done))]
             units = [
-                (storage_url(out), name, t._trial_id, pruner, config,
+                (storage_url(out), name, t._trial_id, pruner, config,  # Optuna has no public trial id
                  [*overrides, *(format_override(k, v) for k, v in t.params.items())], store, trial_dir(out, t.number))
                 for t in batch
             ]  # fmt: skip

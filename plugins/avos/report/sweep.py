@@ -139,7 +139,7 @@ def plot_curves(study: optuna.Study, out: Path, png: Path) -> None:
         elif t.state == TrialState.PRUNED:
             ax.plot(xs, ys, color="0.6", linestyle="--", linewidth=1)
         else:
-            ax.plot(xs, ys, color=f"C{t.number % 10}", linewidth=1.2, label=f"trial {t.number}")
+            ax.plot(xs, ys, color=plt.cm.tab20(t.number % 20), linewidth=1.2, label=f"trial {t.number}")
     ax.plot([], [], color="0.6", linestyle="--", label="pruned trials")
     ax.set(xlabel="environment steps", ylabel="validation success (training scans)", ylim=(0, 1))
     ax.grid(alpha=0.3)
