@@ -180,7 +180,7 @@ def plot_sweep_curves(
         elif was_pruned:
             ax.plot(steps, success, color="0.6", linestyle="--", linewidth=1)
         else:
-            ax.plot(steps, success, color=f"C{number % 10}", linewidth=1.2, label=f"trial {number}")
+            ax.plot(steps, success, color=pyplot().cm.tab20(number % 20), linewidth=1.2, label=f"trial {number}")
     ax.plot([], [], color="0.6", linestyle="--", label="pruned trials")
     ax.set(xlabel="environment steps", ylabel="validation success (training scans)", ylim=(0, 1))
     ax.grid(alpha=0.3)
