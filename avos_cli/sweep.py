@@ -8,6 +8,7 @@ import typer
 from avos.report.tables import Table
 
 from avos_cli.console import console
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def sweep_command(
@@ -20,6 +21,8 @@ def sweep_command(
     minutes: float = typer.Option(None, "--minutes", min=0.01, help="Each trial's time bound (else the config's)."),
     out: Path = typer.Option(..., "--out", help="Sweep folder (study.db, trials/, best.yaml); run again: resumed."),
     workers: int = typer.Option(1, help="Trials trained at once, one process each (train.threads: 1 → 1 per core)."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
     set_: list[str] = typer.Option(None, "--set", help="Override a config key for every trial."),
 ) -> None:
     """Search training settings: TPE proposes, a median pruner stops weak trials from their validation curves,
@@ -37,7 +40,8 @@ def sweep_command(
             steps = max(t.intermediate_values, default=0)
             console.print(f"  trial {t.number}: pruned at {steps:,} steps  {t.params}")
 
-    study = sweep(config, space, store, trials, out, minutes, set_, workers, show)
+    study = sweep(config, space, store, trials, out, minutes, set_, workers, show, executor=executor,
+                  ray_address=ray_address)  # fmt: skip
     best = study.best_trial
     console.print(f"Best: trial {best.number}, validation success {best.value:.3f}: [bold]{out / BEST_FILE}[/]")
 

@@ -197,3 +197,18 @@ def test_bench_executor_times_both_executors(gt_store, tasks):
     assert result.exit_code == 0, result.output
     rows = {line.split("│")[1].strip(): line for line in result.output.splitlines() if line.count("│") == 6}
     assert set(rows) == {"local", "ray"} and "Ray 2." in result.output and "load average" in result.output
+
+
+def test_a_sweeps_trials_run_as_ray_tasks_with_the_local_results(tmp_path):
+    from avos.sweep import open_study, sweep
+
+    store = write_synthetic_store(tmp_path / "store", {"train": ["Home_001_1", "Home_002_1"]})
+    space = tmp_path / "space.yaml"
+    space.write_text("drqn.learning_rate: {low: 1.0e-4, high: 1.0e-2, log: true}\n")
+    results = []
+    for executor in ("local", "ray"):
+        out = tmp_path / executor
+        sweep(CI_CONFIG, space, store, 2, out, overrides=TRAIN, workers=2, executor=executor)
+        trials = open_study(out).trials
+        results.append([(t.number, t.state, t.value, t.params) for t in trials])
+    assert results[0] == results[1] and len(results[0]) == 2

@@ -33,10 +33,10 @@ from optuna.trial import FrozenTrial, TrialState
 from avos import AvosError
 from avos.config import format_override, load_config
 from avos.fileio import write_text_atomic
-from avos.parallel import run_units
+from avos.parallel import check_resources, run_units
 from avos.selection import run_validation
 from avos.store import open_store
-from avos.training import TrainConfig, train
+from avos.training import TrainConfig, seed_resources, train
 
 STUDY_FILE = "study.db"
 BEST_FILE = "best.yaml"
@@ -249,6 +249,8 @@ def sweep(
     workers: int = 1,
     on_trial: Callable[[FrozenTrial], None] | None = None,
     settings: SweepSettings = SweepSettings(),
+    executor: str = "local",
+    ray_address: str | None = None,
 ) -> optuna.Study:
     """Run (or continue) a sweep until ``trials`` trials have finished (complete or pruned).
 
@@ -269,11 +271,15 @@ def sweep(
     overrides
         ``key=value`` settings over the config, for every trial.
     workers
-        Trials trained at once, one process each (with ``train.threads: 1``, one per core).
+        Trials trained at once (a round), one process each (with ``train.threads: 1``, one per core).
     on_trial
         Called with each trial once it has finished.
     settings
         The sampler's and pruner's warm-up.
+    executor, ray_address
+        As for :func:`avos.parallel.run_units`: the trials of a round as local processes or Ray tasks, each
+        holding a seed's resources (``train.threads`` CPUs, a GPU with ``train.device: cuda``). The trials
+        write to ``study.db`` themselves, so on a cluster the sweep folder must be on storage every node shares.
 
     Raises
     ------
@@ -285,6 +291,8 @@ def sweep(
     cfg = load_config(TrainConfig, config, overrides)
     distributions = load_space(space, config, overrides)
     open_store(store)  # refuses a folder that is no store, before any work
+    cpus, gpus = seed_resources(cfg)
+    check_resources(executor, ray_address, cpus, gpus, f"train.device: {cfg.train.device}")
     name = study_name(cfg, distributions, store)
     if (out / STUDY_FILE).is_file():
         others = [n for n in optuna.get_all_study_names(_storage(out)) if n != name]
@@ -311,7 +319,7 @@ def sweep(
                  [*overrides, *(format_override(k, v) for k, v in t.params.items())], store, trial_dir(out, t.number))
                 for t in batch
             ]  # fmt: skip
-            for i, result in run_units(run_trial, units, workers):
+            for i, result in run_units(run_trial, units, workers, executor, ray_address, cpus, gpus):
                 state = TrialState.PRUNED if result["pruned"] else TrialState.COMPLETE
                 finished = study.tell(batch[i], result["value"], state=state)
                 write_best(study, out)
