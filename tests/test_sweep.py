@@ -55,7 +55,11 @@ def space(tmp_path_factory):
 
 
 def finished(out):
-    return [t for t in open_study(out).trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
+    try:
+        study = open_study(out)
+    except AvosError:  # the database is there, its study not yet
+        return []
+    return [t for t in study.trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]
 
 
 def kept(trial):
@@ -184,3 +188,9 @@ def test_a_study_of_another_config_is_refused(store, space, tmp_path):
     assert "holds the sweep of another config, space or store" in result.output
     assert len(result.output.strip().splitlines()) == 2  # the folder line and the one-line error
     assert len(open_study(out).trials) == 1  # trial 0 still queued, nothing run
+
+
+def test_a_sweep_folder_whose_study_is_not_created_yet_is_refused_clearly(tmp_path):
+    optuna.storages.RDBStorage(f"sqlite:///{tmp_path / 'study.db'}")  # the database alone, as a starting sweep has it
+    with pytest.raises(AvosError, match="holds no study yet"):
+        open_study(tmp_path)

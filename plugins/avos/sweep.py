@@ -190,6 +190,8 @@ def open_study(out: Path) -> optuna.Study:
         raise AvosError(f"{out}: no {STUDY_FILE}; give a folder written by `avos sweep --out`.")
     storage = _storage(out)
     names = optuna.get_all_study_names(storage)
+    if not names:  # the sweep has created the database but not yet its study
+        raise AvosError(f"{out / STUDY_FILE}: holds no study yet; wait for `avos sweep` to start its first trial.")
     return optuna.load_study(study_name=names[0], storage=storage)
 
 
