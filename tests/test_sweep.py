@@ -80,7 +80,8 @@ def resumed(store, space, tmp_path_factory):
     try:
         while time.monotonic() < deadline and process.poll() is None:
             time.sleep(0.2)
-            if (out / "study.db").is_file() and len(finished(out)) >= 2:
+            # reading only once trial 0 has started: opening the database while the sweep creates it would race
+            if trial_dir(out, 0).is_dir() and len(finished(out)) >= 2:
                 if any(t.state == TrialState.RUNNING for t in open_study(out).trials):
                     break
         assert process.poll() is None, process.stderr.read().decode()
