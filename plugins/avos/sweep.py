@@ -33,7 +33,7 @@ from optuna.trial import FrozenTrial, TrialState
 from avos import AvosError
 from avos.config import format_override, load_config
 from avos.fileio import write_text_atomic
-from avos.parallel import check_resources, run_units
+from avos.parallel import run_units
 from avos.selection import run_validation
 from avos.store import open_store
 from avos.training import TrainConfig, seed_resources, train
@@ -293,8 +293,7 @@ def sweep(
     cfg = load_config(TrainConfig, config, overrides)
     distributions = load_space(space, config, overrides)
     open_store(store)  # refuses a folder that is no store, before any work
-    cpus, gpus = seed_resources(cfg)
-    check_resources(executor, ray_address, cpus, gpus, f"train.device: {cfg.train.device}")
+    cpus, gpus = seed_resources(cfg, executor, ray_address)
     name = study_name(cfg, distributions, store)
     if (out / STUDY_FILE).is_file():
         others = [n for n in optuna.get_all_study_names(_storage(out)) if n != name]

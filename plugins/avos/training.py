@@ -483,9 +483,13 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
     return result
 
 
-def seed_resources(cfg: TrainConfig) -> tuple[int, int]:
-    """What one seed holds on Ray: ``train.threads`` CPUs (1 if unset) and a GPU when ``train.device`` is CUDA."""
-    return cfg.train.threads or 1, int(cfg.train.device.startswith("cuda"))
+def seed_resources(cfg: TrainConfig, executor: str, ray_address: str | None) -> tuple[int, int]:
+    """What one seed holds on Ray: ``train.threads`` CPUs (1 if unset) and a GPU when ``train.device`` is CUDA;
+    refused before any work when no node of the executor could hold it (:func:`avos.parallel.check_resources`)."""
+    cpus, gpus = cfg.train.threads or 1, int(cfg.train.device.startswith("cuda"))
+    asked = f"train.device: {cfg.train.device}" + (f", train.threads: {cpus}" if cfg.train.threads else "")
+    check_resources(executor, ray_address, cpus, gpus, asked)
+    return cpus, gpus
 
 
 def train(
@@ -547,9 +551,7 @@ def train(
         if (out / "config.yaml").is_file():
             raise AvosError(f"{out}: a run is already there; use --resume {out} or another --out.")
         cfg = load_config(TrainConfig, config, overrides)
-    cpus, gpus = seed_resources(cfg)
-    asked = f"train.device: {cfg.train.device}" + (f", train.threads: {cpus}" if cfg.train.threads else "")
-    check_resources(executor, ray_address, cpus, gpus, asked)
+    cpus, gpus = seed_resources(cfg, executor, ray_address)
     if not resume:
         out.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out / "config.yaml", dump_config(cfg))

@@ -23,6 +23,14 @@ BatchPolicy = Callable[[dict, np.ndarray], np.ndarray]
 BatchGuide = Callable[[np.ndarray], np.ndarray]
 
 
+def _one_task_per_slot(venv: VecEnv, caller: str):
+    """The :class:`~avos.env.SearchVecEnv` under ``venv``, or a ValueError when it has not one task per slot."""
+    base = venv.unwrapped
+    if base.tasks is None or len(base.tasks) != venv.num_envs:
+        raise ValueError(f"{caller} needs a SearchVecEnv with one task per slot.")
+    return base
+
+
 def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list[dict]:
     """Play each slot's task to its episode's end.
 
@@ -43,10 +51,8 @@ def play_tasks(venv: VecEnv, policy: BatchPolicy, confidence_steps: int) -> list
         ``first_in_view`` (first step whose image shows the target, -1 if none), ``confidences``
         (``confidence_steps + 1`` values, the last one repeated after the episode's end) and ``shortest``.
     """
-    base = venv.unwrapped
+    base = _one_task_per_slot(venv, "play_tasks")
     tasks = base.tasks
-    if tasks is None or len(tasks) != venv.num_envs:
-        raise ValueError("play_tasks needs a SearchVecEnv with one task per slot.")
     n = venv.num_envs
     rows = np.array([INSTANCE_IDS[t.target] - 1 for t in tasks])
     slots = np.arange(n)
@@ -113,9 +119,7 @@ def play_guided(venv: VecEnv, policy: BatchPolicy, guide: BatchGuide) -> tuple[n
     declared, steps, last
         Per slot: whether the policy declared, the guide's moves made, and the pose it ended at.
     """
-    base = venv.unwrapped
-    if base.tasks is None or len(base.tasks) != venv.num_envs:
-        raise ValueError("play_guided needs a SearchVecEnv with one task per slot.")
+    base = _one_task_per_slot(venv, "play_guided")
     n = venv.num_envs
     obs, starts = venv.reset(), np.ones(n, bool)
     running, declared = np.ones(n, bool), np.zeros(n, bool)

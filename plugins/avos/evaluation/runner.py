@@ -34,7 +34,7 @@ from avos.store import RERUN, open_store
 RANDOM_METHODS = ("random", "random-threshold", "random-unvisited")
 CONFIDENCE_STEPS = 10  # the target's top-box confidence is recorded at the start and after each of these
 CONFIDENCE_COLUMNS = tuple(f"conf_{t}" for t in range(CONFIDENCE_STEPS + 1))
-AGENT_BATCH = 256  # search episodes a batched policy plays at once (one forward pass of this batch a step)
+AGENT_BATCH = 256  # episodes a batched policy plays at once (one forward pass of this batch a step)
 
 
 def scan_groups(store_info: dict) -> dict[str, tuple[str, str]]:
