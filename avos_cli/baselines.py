@@ -1,4 +1,4 @@
-"""`avos train-aic` and `avos bench bayesian`."""
+"""`avos train-aic`, `avos tune-threshold` and `avos bench bayesian`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from avos_cli.console import console, progress
+from avos_cli.console import console, number_table, progress
+from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
 
 def train_aic_command(
@@ -35,6 +36,54 @@ def train_aic_command(
         f"mean value of in-view starts: {trained['value_first']:.3f} after 1 step, "
         f"{trained['value_last']:.3f} over {horizon}"
     )
+
+
+def _thresholds(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise typer.BadParameter(f"{text!r}: give comma-separated numbers, e.g. 0.1,0.2,0.3.") from None
+
+
+def tune_threshold_command(
+    store: Path = typer.Option(..., help="Feature store (`avos cache-features` output); only its training scans run."),
+    method: str = typer.Option(
+        "random-threshold", help="random-threshold (search protocol) | certainty-threshold (termination protocol)."
+    ),
+    thresholds: str = typer.Option("0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9", help="Candidates, comma-separated."),
+    out: Path = typer.Option(
+        ..., help="Output folder: baselines.yaml (the chosen threshold), tuning.json, tuning.png."
+    ),
+    tasks: int = typer.Option(1000, min=1, help="Validation tasks on the training scans."),
+    seed: int = typer.Option(0, help="Seed of the validation tasks (as train.seed) and of the episodes."),
+    repeats_random: int = typer.Option(10, min=1, help="Runs of each task for random methods."),
+    workers: int = typer.Option(2, min=1, help="Worker processes."),
+    executor: str = EXECUTOR,
+    ray_address: str = RAY_ADDRESS,
+    baselines_config: Path = typer.Option(None, help="YAML of the baselines' other settings [default: built-in]."),
+    set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set rotating_turns=5."),
+) -> None:
+    """Choose a threshold baseline's threshold on validation tasks of the training scans (never the test scans);
+    pass OUT/baselines.yaml to `avos eval --baselines-config`."""
+    from avos.baselines import BaselinesConfig
+    from avos.config import load_config
+    from avos.evaluation.tuning import tune_threshold
+
+    console.print(f"Tuning {method}'s threshold on {tasks} validation tasks into [bold]{out}[/]")
+    candidates = _thresholds(thresholds)
+    table = number_table(f"{method}, validation (training scans)", ("threshold", "episodes", "success", "95% CI"))
+
+    def show(threshold, rate) -> None:
+        lo, hi = rate.success_rate_ci
+        table.add_row(f"{threshold:g}", f"{rate.episodes:,}", f"{rate.success_rate:.3f}", f"{lo:.3f}–{hi:.3f}")
+        console.print(f"  threshold {threshold:g}: success {rate.success_rate:.3f}")
+
+    choice = tune_threshold(
+        store, method, candidates, out, load_config(BaselinesConfig, baselines_config, set_), tasks, seed,
+        repeats_random, workers, executor, ray_address, on_candidate=show,
+    )  # fmt: skip
+    console.print(table)
+    console.print(f"Chosen: threshold {choice.chosen:g}; settings in [bold]{out / 'baselines.yaml'}[/]")
 
 
 def bench_bayesian_command(
@@ -96,4 +145,5 @@ def bench_bayesian_command(
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add this group's commands to the app."""
     app.command("train-aic")(train_aic_command)
+    app.command("tune-threshold")(tune_threshold_command)
     bench.command("bayesian")(bench_bayesian_command)

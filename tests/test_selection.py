@@ -8,8 +8,9 @@ import torch
 from avos import AvosError
 from avos.env import SearchVecEnv, Task, load_tables
 from avos.evaluation.search import evaluate_search
+from avos.evaluation.tasks import validation_tasks
 from avos.selection import choose_run
-from avos.training import train, validation_tasks
+from avos.training import train
 from typer.testing import CliRunner
 
 from avos_cli.main import app

@@ -11,9 +11,8 @@ from avos.env.rules import EnvConfig
 from avos.env.synthetic import synthetic_scan_features, write_synthetic_store
 from avos.env.tasks import TrainingPool
 from avos.evaluation import make_tasks, read_tasks, write_tasks
-from avos.evaluation.tasks import make_test_tasks
+from avos.evaluation.tasks import make_test_tasks, validation_tasks
 from avos.store import ARRAY_DTYPES, write_scan_features, write_store_info
-from avos.training import validation_tasks
 
 TASKS = [
     Task("Home_005_2", "mahatma_rice", "000520000010101.jpg"),

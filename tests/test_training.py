@@ -153,7 +153,8 @@ PQN_TINY = [
 def test_pqn_trains_on_index_observations_resumes_and_is_evaluated_on_full_ones(store, tmp_path):
     from avos.env import SearchEnv, SearchVecEnv
     from avos.evaluation.agent import DrqnPolicy
-    from avos.training import agent_view, validation_tasks
+    from avos.evaluation.tasks import validation_tasks
+    from avos.training import agent_view
     from sb3_drqn import PQN
 
     run = tmp_path / "run"

@@ -30,9 +30,10 @@ from stable_baselines3.common.vec_env import VecEnv
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
 from avos.drawing.plots import plot_learning_curve
-from avos.env import EnvConfig, SearchEnv, SearchVecEnv, Task, load_tables
+from avos.env import EnvConfig, SearchVecEnv, Task, load_tables
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
+from avos.evaluation.tasks import validation_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
 from avos.parallel import check_resources, progress_channel, run_units
 from avos.store import open_store
@@ -177,17 +178,6 @@ def run_algorithm(run: Path) -> type[BaseAlgorithm]:
 def observation_mode(model: BaseAlgorithm) -> str:
     """``"index"`` for a model that gathers embedding rows itself (lookup tables), else ``"full"``."""
     return "index" if model.policy.lookup_tables else "full"
-
-
-def validation_tasks(tables, count: int, seed: int) -> list[Task]:
-    """Fixed tasks on the training scans: a random scan, training object present in it and start image."""
-    env = SearchEnv(tables, split="train")
-    env.reset(seed=seed + 10_000)
-    tasks = []
-    for _ in range(count):
-        _, info = env.reset()
-        tasks.append(Task(info["scan"], info["target"], info["image"]))
-    return tasks
 
 
 def agent_view(env: SearchVecEnv, keys: Collection[str]) -> VecEnv:

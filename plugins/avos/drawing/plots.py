@@ -186,3 +186,19 @@ def plot_sweep_curves(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     save_figure(fig, path)
+
+
+def plot_threshold_tuning(
+    points: Sequence[tuple[float, float, float, float]], chosen: float, method: str, path: Path
+) -> None:
+    """Validation success against a baseline's threshold, ``(threshold, success, low, high)`` per candidate, with
+    the 95% intervals as a band and the chosen threshold marked."""
+    fig, ax = pyplot().subplots(figsize=(5, 3.2))
+    t, success, low, high = (np.array(column, dtype=float) for column in zip(*points, strict=True))
+    ax.fill_between(t, low, high, color="C0", alpha=0.2, label="95% interval")
+    ax.plot(t, success, "o-", color="C0", label=method)
+    ax.axvline(chosen, color="C3", linestyle=":", label=f"chosen: {chosen:g}")
+    ax.set(xlabel="threshold", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, path)

@@ -15,8 +15,9 @@ from typing import Protocol
 import numpy as np
 
 from avos import AvosError
-from avos.dataset.instances import INSTANCE_IDS, TEST_OBJECTS
+from avos.dataset.instances import INSTANCE_IDS, TEST_OBJECTS, TRAINING_OBJECTS
 from avos.dataset.world import World
+from avos.env.search_env import SearchEnv
 from avos.env.tasks import Task, check_objects
 from avos.fileio import write_text_atomic
 
@@ -112,6 +113,41 @@ def make_tasks(
 
 # starts per (scan, object) and whether they show the target (docs/task.md, "Baselines and evaluations")
 TASK_KINDS = {"search": (100, False), "approach": (50, True)}
+
+
+def validation_tasks(tables, count: int, seed: int, kind: str = "search") -> list[Task]:
+    """Fixed tasks on the training scans with the training objects: what every choice by validation reads.
+
+    Parameters
+    ----------
+    tables
+        Loaded tables holding the store's ``train`` split.
+    count
+        How many tasks (``approach``: at least this many, the same number of starts for every pair).
+    seed
+        Fixes the draw; the same seed gives the same tasks to every run or setting compared.
+    kind
+        ``search``: a random scan, training object present in it and start image per task, as training's
+        validation draws them. ``approach``: starts that show the target, as the termination and approaching
+        protocols use (:func:`make_tasks` over the training scans).
+    """
+    if kind not in TASK_KINDS:
+        raise AvosError(f"unknown task kind {kind!r}; use one of {', '.join(TASK_KINDS)}.")
+    if kind == "approach":
+        scans = tables.split_scans("train")
+        rows = {INSTANCE_IDS[name] - 1 for name in TRAINING_OBJECTS}
+        pairs = sum(len(rows & set(tables.scan_targets(s, None).tolist())) for s in scans)
+        if not pairs:
+            raise AvosError(f"{tables.path}: no training object is present in the training scans; no validation tasks.")
+        per_pair = -(-count // pairs)
+        return make_tasks(tables, scans, TRAINING_OBJECTS, per_pair, seed, target_in_view=True)
+    env = SearchEnv(tables, split="train")
+    env.reset(seed=seed + 10_000)
+    tasks = []
+    for _ in range(count):
+        _, info = env.reset()
+        tasks.append(Task(info["scan"], info["target"], info["image"]))
+    return tasks
 
 
 def make_test_tasks(

@@ -1,0 +1,86 @@
+"""A baseline's threshold chosen on validation tasks of the training scans (`avos tune-threshold`)."""
+
+import json
+
+import pytest
+from avos import AvosError
+from avos.baselines import BaselinesConfig
+from avos.config import load_config
+from avos.dataset.instances import INSTANCE_IDS
+from avos.env import load_tables
+from avos.evaluation.methods import MethodFactory
+from avos.evaluation.search import evaluate_search
+from avos.evaluation.summary import EvaluationSummary
+from avos.evaluation.tasks import read_tasks, validation_tasks
+from avos.evaluation.tuning import candidate_folder, tune_threshold
+from typer.testing import CliRunner
+
+from avos_cli.main import app
+from tests.test_training import store  # noqa: F401  (a synthetic store: train and test scans)
+
+CANDIDATES = (0.05, 0.3, 0.6, 0.95)
+
+
+def test_random_threshold_is_chosen_by_its_best_validation_success(store, tmp_path):  # noqa: F811
+    out = tmp_path / "tune"
+    choice = tune_threshold(store, "random-threshold", CANDIDATES, out, count=60, repeats_random=2)
+    info = json.loads((store / "store.json").read_text())
+    tasks = read_tasks(out / "tasks.csv")
+    assert len(tasks) == 60 and {t.scan for t in tasks} <= set(info["splits"]["train"])
+    assert tasks == validation_tasks(load_tables(store, split="train"), 60, 0)  # the agents' validation tasks
+    # each candidate's result is its own search evaluation on those tasks, recomputed here at that threshold
+    for t in CANDIDATES:
+        again = evaluate_search(store, tasks, ["random-threshold"], tmp_path / f"again{t}", repeats_random=2,
+                                factory=MethodFactory(BaselinesConfig(threshold=t)))  # fmt: skip
+        assert choice.results[t].success_rate == again.methods["random-threshold"]["all"]["success_rate"]
+    rates = [choice.results[t].success_rate for t in CANDIDATES]
+    assert len(set(rates)) > 1  # the threshold matters on these tasks, so the choice is a real one
+    assert choice.chosen == CANDIDATES[rates.index(max(rates))]
+    assert load_config(BaselinesConfig, out / "baselines.yaml").threshold == choice.chosen
+    saved = json.loads((out / "tuning.json").read_text())
+    assert saved["chosen"] == choice.chosen and [c["threshold"] for c in saved["candidates"]] == list(CANDIDATES)
+    assert (out / "tuning.png").stat().st_size > 0
+
+
+def test_a_rerun_keeps_the_candidates_done_and_redoes_them_on_other_tasks(store, tmp_path):  # noqa: F811
+    out = tmp_path / "tune"
+    tune_threshold(store, "random-threshold", (0.3, 0.6), out, count=20, repeats_random=1)
+    done = (candidate_folder(out, 0.3) / "episodes.csv").stat().st_mtime_ns
+    tune_threshold(store, "random-threshold", (0.3, 0.6, 0.9), out, count=20, repeats_random=1)
+    assert (candidate_folder(out, 0.3) / "episodes.csv").stat().st_mtime_ns == done
+    assert (candidate_folder(out, 0.9) / "summary.json").is_file()
+    tune_threshold(store, "random-threshold", (0.3,), out, count=30, repeats_random=1)  # other tasks: redone
+    assert EvaluationSummary.read(candidate_folder(out, 0.3) / "summary.json").tasks == 30
+
+
+def test_certainty_threshold_runs_termination_on_training_scan_starts_that_show_the_target(store, tmp_path):  # noqa: F811
+    out = tmp_path / "tune"
+    choice = tune_threshold(store, "certainty-threshold", (0.3, 0.6), out, count=40)
+    assert choice.protocol == "termination"
+    tables = load_tables(store, split="train")
+    tasks = read_tasks(out / "tasks.csv")
+    assert len(tasks) >= 40 and {t.scan for t in tasks} <= set(tables.split_scans("train"))
+    for task in tasks:
+        names, in_view = tables.scan_in_view(task.scan)
+        assert in_view[names.index(task.start), INSTANCE_IDS[task.target] - 1]
+    assert EvaluationSummary.read(candidate_folder(out, 0.3) / "summary.json").protocol == "termination"
+
+
+def test_refusals(store, tmp_path):  # noqa: F811
+    with pytest.raises(AvosError, match="no declaration threshold"):
+        tune_threshold(store, "bayesian", (0.3,), tmp_path / "a")
+    with pytest.raises(AvosError, match=r"in \[0, 1\]"):
+        tune_threshold(store, "random-threshold", (0.3, 1.5), tmp_path / "b")
+    result = CliRunner().invoke(app, ["tune-threshold", "--store", str(store), "--thresholds", "0.3,x",
+                                      "--out", str(tmp_path / "c")])  # fmt: skip
+    assert result.exit_code != 0 and "comma-separated numbers" in result.output
+
+
+def test_the_command_writes_the_chosen_settings(store, tmp_path):  # noqa: F811
+    out = tmp_path / "tune"
+    result = CliRunner().invoke(app, ["tune-threshold", "--store", str(store), "--thresholds", "0.2,0.7",
+                                      "--tasks", "20", "--repeats-random", "1", "--workers", "1",
+                                      "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    chosen = json.loads((out / "tuning.json").read_text())["chosen"]
+    assert f"Chosen: threshold {chosen:g}" in result.output
