@@ -35,11 +35,12 @@ class Profile:
     search_starts: int  # starts per (test scan, test object) for the search and exploration tasks
     approach_starts: int
     repeats: int  # runs of each task for random methods
+    validation_tasks: int  # training-scan tasks on which the threshold baselines' thresholds are chosen
 
 
 PROFILES = {
     # PQN (configs/pqn.yaml, the config the paper-world comparison keeps): about 5 minutes an agent on one core
-    "full": Profile("small", (), "pqn.yaml", 2_000_000, (), 10, 10, 3),
+    "full": Profile("small", (), "pqn.yaml", 2_000_000, (), 10, 10, 3, 1000),
     # PQN again: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand
     # steps
     "fast": Profile(
@@ -51,6 +52,7 @@ PROFILES = {
         3,
         3,
         1,
+        50,
     ),
 }
 
@@ -99,11 +101,20 @@ def demo_stages(
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)] + ray, runs[p]))
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))
+    # the threshold baselines' thresholds, chosen on training-scan tasks as the agent's checkpoints are
+    thresholds = {}
+    for p in stores:
+        for method, protocol in (("random-threshold", "search"), ("certainty-threshold", "termination")):
+            folder = out / "thresholds" / f"{method}-{p}"
+            args = ["tune-threshold", "--store", str(stores[p]), "--method", method, "--out", str(folder)]
+            stages.append((f"threshold-{protocol}-{p}", args + ["--tasks", str(profile.validation_tasks), *common],
+                           folder))  # fmt: skip
+            thresholds[protocol, p] = ["--baselines-config", str(folder / "baselines.yaml")]
     for p in stores:
         folder = evals / f"search-{p}"
         methods = _methods([f"ours:{runs[p]}", "random", "random-threshold", "bayesian"])
         args = ["eval", "--store", str(stores[p]), "--tasks", str(tasks["search"]), *methods]
-        stages.append(("eval-" + p, args + ["--out", str(folder), *common], folder))
+        stages.append(("eval-" + p, args + ["--out", str(folder), *common, *thresholds["search", p]], folder))
     subtasks = [
         ("exploration", "gt", "search", [f"ours:{runs['gt']}", "bayesian", "random-unvisited", "rotating"]),
         ("approaching", "ss", "approach", [f"ours:{runs['ss']}", "random", "forward", "aic"]),
@@ -113,7 +124,7 @@ def demo_stages(
     for kind, p, task_kind, methods in subtasks:
         folder = evals / f"{kind}-{p}"
         args = ["eval-subtasks", "--kind", kind, "--store", str(stores[p]), "--tasks", str(tasks[task_kind])]
-        extra = ["--set", f"aic_weights={aic}"] if "aic" in methods else []
+        extra = ["--set", f"aic_weights={aic}"] if "aic" in methods else thresholds.get((kind, p), [])
         stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common, *extra], folder))
     report = ["report", str(evals), "--out", str(out / "report"), "--world-stats", str(stats)]
     stages.append(("report", report, out / "report"))

@@ -25,7 +25,14 @@ def test_a_folder_that_is_no_world_leaves_no_folder(tmp_path):
 def test_with_ray_every_parallel_stage_runs_on_the_cluster(tmp_path):
     stages = demo_stages(tmp_path, True, 0, 2, None, "ray", "10.0.0.1:6379")
     parallel = [args for _, args, _ in stages if "--workers" in args or args[0] == "train"]
-    assert {args[0] for args in parallel} == {"make-world", "cache-features", "train", "eval", "eval-subtasks"}
+    assert {args[0] for args in parallel} == {
+        "make-world",
+        "cache-features",
+        "train",
+        "tune-threshold",
+        "eval",
+        "eval-subtasks",
+    }
     for args in parallel:
         assert args[args.index("--executor") + 1] == "ray" and args[args.index("--ray-address") + 1] == "10.0.0.1:6379"
     local = demo_stages(tmp_path, True, 0, 2, None)
