@@ -84,3 +84,20 @@ def test_the_command_writes_the_chosen_settings(store, tmp_path):  # noqa: F811
     assert result.exit_code == 0, result.output
     chosen = json.loads((out / "tuning.json").read_text())["chosen"]
     assert f"Chosen: threshold {chosen:g}" in result.output
+
+
+def test_the_report_names_the_threshold_each_evaluation_ran_at(store, tmp_path):  # noqa: F811
+    from avos.report.build import build_report
+
+    tasks = validation_tasks(load_tables(store, split="train"), 10, 0)
+    for name, methods in (("tuned", ["random", "random-threshold"]), ("plain", ["random"])):
+        evaluate_search(store, tasks, methods, tmp_path / name, repeats_random=1,
+                        factory=MethodFactory(BaselinesConfig(threshold=0.45)))  # fmt: skip
+    for name, threshold in (("tuned", "0.45"), ("plain", "–")):  # no threshold baseline: no threshold shown
+        build_report([tmp_path / name], tmp_path / f"report-{name}", episodes=False)
+        text = (tmp_path / f"report-{name}" / "report.md").read_text()
+        header = next(line for line in text.splitlines() if line.startswith("| Protocol"))
+        row = next(line for line in text.splitlines() if line.startswith("| search |"))
+        cells = dict(zip([c.strip() for c in header.strip("|").split("|")],
+                         [c.strip() for c in row.strip("|").split("|")], strict=True))  # fmt: skip
+        assert cells["Threshold"] == threshold

@@ -20,6 +20,9 @@ METHOD_LABELS = {
     "aic": "AIC",
 }
 
+# the baselines that declare above a confidence threshold → the protocol whose validation tasks choose it
+THRESHOLD_METHODS = {"random-threshold": "search", "certainty-threshold": "termination"}
+
 
 def method_order(methods: Sequence[str]) -> list[str]:
     """``methods`` in the paper's row order: ours first, then the baselines as in Tables I–IV. One seed's agent

@@ -23,14 +23,12 @@ from avos.config import dump_config
 from avos.env import load_tables
 from avos.evaluation.methods import MethodFactory
 from avos.evaluation.metrics import Rate
+from avos.evaluation.names import THRESHOLD_METHODS
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.subtasks import evaluate_subtask
 from avos.evaluation.summary import EvaluationSummary
 from avos.evaluation.tasks import read_tasks, validation_tasks, write_tasks
 from avos.fileio import write_json_atomic, write_text_atomic
-
-# the baselines with a declaration threshold → the protocol they are evaluated in and its kind of tasks
-TUNABLE = {"random-threshold": ("search", "search"), "certainty-threshold": ("termination", "approach")}
 
 
 @dataclass(frozen=True)
@@ -103,12 +101,15 @@ def tune_threshold(
     """
     from avos.baselines import BaselinesConfig
 
-    if method not in TUNABLE:
-        raise AvosError(f"method {method!r} has no declaration threshold to tune; use one of {', '.join(TUNABLE)}.")
+    if method not in THRESHOLD_METHODS:
+        raise AvosError(
+            f"method {method!r} has no declaration threshold to tune; use one of {', '.join(THRESHOLD_METHODS)}."
+        )
     candidates = sorted(set(float(t) for t in thresholds))
     if not candidates or not all(0.0 <= t <= 1.0 for t in candidates):
         raise AvosError(f"--thresholds: give one or more values in [0, 1] (got {list(thresholds)}).")
-    protocol, kind = TUNABLE[method]
+    protocol = THRESHOLD_METHODS[method]
+    kind = "search" if protocol == "search" else "approach"  # termination runs on starts that show the target
     base = baselines or BaselinesConfig()
     out = Path(out)
     tasks = validation_tasks(load_tables(store, split="train"), count, seed, kind)

@@ -18,7 +18,7 @@ from avos import AvosError
 from avos.drawing.frames import png_bytes
 from avos.drawing.plots import plot_approaching, plot_exploration
 from avos.drawing.topdown import legend_image
-from avos.evaluation.names import method_label, method_order
+from avos.evaluation.names import THRESHOLD_METHODS, method_label, method_order
 from avos.fileio import write_bytes_atomic, write_text_atomic
 from avos.policy import parse_method
 from avos.report.episodes import EpisodeChoice, choose_episode, replay, write_episode_files
@@ -91,8 +91,8 @@ def figure_results(outputs: Sequence[EvalOutput], protocol: str) -> tuple[dict, 
 
 
 def inputs_table(outputs: Sequence[EvalOutput]) -> Table:
-    """What each input holds: protocol, proposal type, scenarios, store, tasks, seed, methods and the agent's
-    run folder."""
+    """What each input holds: protocol, proposal type, scenarios, store, tasks, seed, methods, the threshold the
+    threshold baselines declared above and the agent's run folder."""
     rows = []
     for o in outputs:
         s = o.summary
@@ -102,16 +102,18 @@ def inputs_table(outputs: Sequence[EvalOutput]) -> Table:
         labels = [method_label(m, names) for m in names] + [f"Ours (seed {spec.seed})" for spec in seeds]
         agents = [spec for spec in map(parse_method, names) if spec.is_agent] + seeds
         runs = ", ".join(dict.fromkeys(str(spec.run) for spec in agents)) or "–"
+        thresholded = s.baselines_config and any(m in THRESHOLD_METHODS for m in o.methods)
+        threshold = f"{s.baselines_config['threshold']:g}" if thresholded else "–"
         rows.append(
             [Cell(o.protocol), Cell(proposal_label(o.proposals)),
              Cell(scenario_label(s.scenario) if s.scenario else "all"), Cell(s.store),
              Cell(str(s.tasks)), Cell(str(s.seed)),
-             Cell(", ".join(labels)), Cell(runs)]
+             Cell(", ".join(labels)), Cell(threshold), Cell(runs)]
         )  # fmt: skip
     return Table(
         key="inputs",
         title="Inputs.",
-        columns=["Protocol", "Proposals", "Scenarios", "Store", "Tasks", "Seed", "Methods", "Agent run"],
+        columns=["Protocol", "Proposals", "Scenarios", "Store", "Tasks", "Seed", "Methods", "Threshold", "Agent run"],
         rows=rows,
         lead=8,
         sources=list(outputs),
