@@ -49,8 +49,11 @@ def test_a_rerun_keeps_the_candidates_done_and_redoes_them_on_other_tasks(store,
     tune_threshold(store, "random-threshold", (0.3, 0.6, 0.9), out, count=20, repeats_random=1)
     assert (candidate_folder(out, 0.3) / "episodes.csv").stat().st_mtime_ns == done
     assert (candidate_folder(out, 0.9) / "summary.json").is_file()
-    tune_threshold(store, "random-threshold", (0.3,), out, count=30, repeats_random=1)  # other tasks: redone
+    tune_threshold(store, "random-threshold", (0.3,), out, count=20, repeats_random=2)  # other settings: redone
+    assert EvaluationSummary.read(candidate_folder(out, 0.3) / "summary.json").repeats_random == 2
+    tune_threshold(store, "random-threshold", (0.3,), out, count=30, repeats_random=2)  # other tasks: all redone
     assert EvaluationSummary.read(candidate_folder(out, 0.3) / "summary.json").tasks == 30
+    assert not candidate_folder(out, 0.9).exists()  # a candidate of the old tasks is not left to be reused
 
 
 def test_certainty_threshold_runs_termination_on_training_scan_starts_that_show_the_target(store, tmp_path):  # noqa: F811

@@ -14,6 +14,7 @@ on the same tasks.
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -113,17 +114,19 @@ def tune_threshold(
     base = baselines or BaselinesConfig()
     out = Path(out)
     tasks = validation_tasks(load_tables(store, split="train"), count, seed, kind)
-    if not _same_tasks(out / "tasks.csv", tasks):  # other tasks: the candidates found there are not comparable
-        for t in candidates:
-            (candidate_folder(out, t) / "summary.json").unlink(missing_ok=True)
+    if not _same_tasks(out / "tasks.csv", tasks):  # the candidates found there ran other tasks: not comparable
+        for folder in out.glob("threshold_*"):
+            shutil.rmtree(folder)
         write_tasks(out / "tasks.csv", tasks)
     results = {}
     for t in candidates:
-        folder = candidate_folder(out, t)
-        if not (folder / "summary.json").is_file():
-            factory = MethodFactory(base.model_copy(update={"threshold": t}))
+        folder, config = candidate_folder(out, t), base.model_copy(update={"threshold": t})
+        done = EvaluationSummary.read(folder / "summary.json") if (folder / "summary.json").is_file() else None
+        # a candidate is kept only when it ran with these settings (and, above, these tasks)
+        if not (done and (done.seed, done.repeats_random, done.baselines_config)
+                == (seed, repeats_random, config.model_dump(mode="json"))):  # fmt: skip
             settings = dict(store=store, tasks=tasks, methods=[method], out=folder, seed=seed, workers=workers,
-                            repeats_random=repeats_random, factory=factory, where=str(out / "tasks.csv"),
+                            repeats_random=repeats_random, factory=MethodFactory(config), where=str(out / "tasks.csv"),
                             executor=executor, ray_address=ray_address)  # fmt: skip
             if protocol == "search":
                 evaluate_search(**settings)
