@@ -60,7 +60,7 @@ def tune_threshold_command(
     workers: int = typer.Option(2, min=1, help="Worker processes."),
     executor: str = EXECUTOR,
     ray_address: str = RAY_ADDRESS,
-    baselines_config: Path = typer.Option(None, help="YAML of the baselines' other settings [default: built-in]."),
+    baselines_config: Path = typer.Option(None, help="YAML of the baselines' other settings (default: built-in)."),
     set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set rotating_turns=5."),
 ) -> None:
     """Choose a threshold baseline's threshold on validation tasks of the training scans (never the test scans);
@@ -89,13 +89,13 @@ def tune_threshold_command(
 def bench_bayesian_command(
     world: Path = typer.Option(..., help="AVD-format world (e.g. `avos make-world --preset small`)."),
     store: Path = typer.Option(
-        None, help="Feature store of the world [default: a perfect-classifier GT store written to a temp folder]."
+        None, help="Feature store of the world (default: a perfect-classifier GT store written to a temp folder)."
     ),
-    scan: str = typer.Option(None, help="Scan to plan in [default: the world's first test-arrangement scan]."),
+    scan: str = typer.Option(None, help="Scan to plan in (default: the world's first test-arrangement scan)."),
     episodes: int = typer.Option(3, min=1, help="Search episodes (random start and present target) in --scan."),
     tasks: Path = typer.Option(None, help="Task list to plan instead of --scan's random episodes (its scans)."),
     seed: int = typer.Option(0, help="Fixes the episodes and the planner's tie breaks."),
-    config: Path = typer.Option(None, help="Baselines config YAML [default: the built-in defaults]."),
+    config: Path = typer.Option(None, help="Baselines config YAML (default: the built-in defaults)."),
     set_: list[str] = typer.Option(None, "--set", help="Config override key=value, e.g. bayesian.voxel_size=0.2."),
 ) -> None:
     """Time of one Bayesian planning step (integrate the view, update, ray-cast the next poses), the planner

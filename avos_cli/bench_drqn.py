@@ -22,13 +22,13 @@ def _run_one_thread(algorithm: str, steps, seed: int, eval_every, episodes: int,
 
 def drqn_cartpole(
     steps: int = typer.Option(
-        None, help="Environment steps each algorithm trains for [default: 100k for DRQN and RecurrentPPO, 400k PQN]."
+        None, help="Environment steps each algorithm trains for (default: 100k for DRQN and RecurrentPPO, 400k PQN)."
     ),
     seed: list[int] = typer.Option([0], help="Seed (repeat the option for several); every algorithm gets each."),
-    eval_every: int = typer.Option(None, help="Evaluate every this many steps [default: 5k; PQN 20k]."),
+    eval_every: int = typer.Option(None, help="Evaluate every this many steps (default: 5k; PQN 20k)."),
     episodes: int = typer.Option(20, help="Greedy episodes per evaluation."),
     seconds: float = typer.Option(None, help="Wall-clock budget of each run's training (evaluations excluded)."),
-    algorithm: list[str] = typer.Option(None, help="Algorithms to run (repeat) [default: drqn, pqn, recurrent_ppo]."),
+    algorithm: list[str] = typer.Option(None, help="Algorithms to run, repeated (default: drqn, pqn, recurrent_ppo)."),
     workers: int = typer.Option(1, help="Runs at once, one process and one torch thread each."),
     executor: str = EXECUTOR,
     ray_address: str = RAY_ADDRESS,

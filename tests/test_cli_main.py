@@ -1,6 +1,7 @@
 """The ``avos`` application itself: ``--version`` and what a command does on Ctrl-C."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -8,6 +9,7 @@ import time
 from importlib.metadata import version
 
 import pytest
+import typer
 from typer.testing import CliRunner
 
 import avos_cli.world
@@ -46,3 +48,21 @@ def test_ctrl_c_in_make_world_stops_at_once_and_the_rerun_finishes(tmp_path):
     assert "Stopped (Ctrl-C)" in process.stderr.read().decode()
     assert subprocess.run(command, capture_output=True).returncode == 0
     assert len(list(out.glob("Home_*"))) == 4 and not list(out.glob(".*.tmp"))
+
+
+def _commands(command, path=()):
+    for name, sub in getattr(command, "commands", {}).items():
+        yield from _commands(sub, (*path, name))
+    if not hasattr(command, "commands"):
+        yield path, command
+
+
+def test_no_help_text_is_swallowed_as_rich_markup():
+    """Rich reads "[word ...]" in a help string as a markup tag and drops it from --help."""
+    swallowed = [
+        f"avos {' '.join(path)} {param.opts[0]}"
+        for path, command in _commands(typer.main.get_command(app))
+        for param in command.params
+        if re.search(r"(?<!\\)\[[a-z/]", getattr(param, "help", None) or "")
+    ]
+    assert not swallowed, swallowed
