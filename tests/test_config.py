@@ -46,3 +46,27 @@ def test_no_suggestion_when_nothing_is_close():
     assert nearest_key(BaselinesConfig, ("zzzz",)) is None
     with pytest.raises(AvosError, match="unknown config key 'zzzz'; remove it or check its spelling"):
         load_config(BaselinesConfig, None, ["zzzz=1"])
+
+
+def test_a_file_extends_another_and_changes_only_what_it_names(tmp_path):
+    tuned = load_config(TrainConfig, "configs/pqn-tuned.yaml")
+    base = load_config(TrainConfig, "configs/pqn.yaml")
+    changed = {k for k, v in tuned.net.model_dump().items() if base.net.model_dump()[k] != v}
+    assert changed == {"lstm_hidden", "input_dropout"}
+    assert tuned.net.input_dropout == {**base.net.input_dropout, "crop": 0.4}  # merged key by key
+    assert (tuned.pqn.n_epochs, tuned.pqn.reward_scale, tuned.train) == (3, base.pqn.reward_scale, base.train)
+    assert load_config(TrainConfig, "configs/pqn-tuned.yaml", ["pqn.n_epochs=5"]).pqn.n_epochs == 5
+
+
+def test_extends_errors_name_the_file(tmp_path):
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("extends: missing.yaml\n")
+    with pytest.raises(AvosError, match=f"^{tmp_path / 'missing.yaml'}: config file not found"):
+        load_config(TrainConfig, a)
+    a.write_text("extends: b.yaml\n")
+    b.write_text("extends: a.yaml\n")
+    with pytest.raises(AvosError, match=f"^{a}: 'extends' leads back to this file"):
+        load_config(TrainConfig, a)
+    a.write_text("extends: [b.yaml]\n")
+    with pytest.raises(AvosError, match=f"^{a}: 'extends' must be the path of another config file"):
+        load_config(TrainConfig, a)

@@ -71,7 +71,8 @@ def load_config(
     model
         The pydantic model class (a :class:`Strict` subclass).
     path
-        YAML file; ``None`` uses the model's defaults.
+        YAML file (``extends: OTHER.yaml`` in it merges the file under another); ``None`` uses the model's
+        defaults.
     overrides
         ``dotted.key=value`` strings; values are parsed as YAML scalars or lists.
     overrides_source
@@ -83,17 +84,7 @@ def load_config(
         Naming the file and the first offending key.
     """
     source = str(path) if path else "defaults"
-    data: dict = {}
-    if path:
-        path = Path(path)
-        if not path.is_file():
-            raise AvosError(f"{path}: config file not found; pass an existing YAML file (see configs/).")
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise AvosError(f"{path}: not valid YAML ({exc.__class__.__name__}); fix the file.") from exc
-        if not isinstance(data, dict):
-            raise AvosError(f"{path}: the top level must be a mapping of keys to values.")
+    data = read_config_file(Path(path)) if path else {}
     extra = parse_overrides(overrides)
     data = _merge(data, extra)
     try:
@@ -108,6 +99,29 @@ def load_config(
             hint = f"did you mean '{near}'?" if near else "remove it or check its spelling."
             raise AvosError(f"{where}: unknown config key '{key}'; {hint}") from exc
         raise AvosError(f"{where}: bad value for '{key}': {err['msg']}.") from exc
+
+
+def read_config_file(path: Path, _seen: tuple[Path, ...] = ()) -> dict:
+    """A YAML config file as a dict, with ``extends: OTHER.yaml`` (relative to the file) merged under it.
+
+    ``extends`` lets a variant name only what it changes, each change beside its reason.
+    """
+    if not path.is_file():
+        raise AvosError(f"{path}: config file not found; pass an existing YAML file (see configs/).")
+    if path.resolve() in _seen:
+        raise AvosError(f"{path}: 'extends' leads back to this file; remove the loop.")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise AvosError(f"{path}: not valid YAML ({exc.__class__.__name__}); fix the file.") from exc
+    if not isinstance(data, dict):
+        raise AvosError(f"{path}: the top level must be a mapping of keys to values.")
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise AvosError(f"{path}: 'extends' must be the path of another config file, e.g. extends: pqn.yaml.")
+    return _merge(read_config_file(path.parent / base, (*_seen, path.resolve())), data)
 
 
 def _holds(tree: dict, loc: tuple[str, ...]) -> bool:
