@@ -29,7 +29,7 @@ class Profile:
 
     preset: str  # world preset
     classifier: tuple[str, ...]  # extra train-classifier flags
-    config: str  # training config
+    configs: dict[str, str]  # training config per proposal type (gt, ss)
     steps: int  # training steps per agent (a bound in steps, never in time, keeps reruns identical)
     settings: tuple[str, ...]  # --set overrides of the training config
     search_starts: int  # starts per (test scan, test object) for the search and exploration tasks
@@ -39,14 +39,15 @@ class Profile:
 
 
 PROFILES = {
-    # PQN (configs/pqn.yaml, the config the paper-world comparison keeps): about 5 minutes an agent on one core
-    "full": Profile("small", (), "pqn.yaml", 2_000_000, (), 10, 10, 3, 1000),
+    # PQN with the configs the paper-world comparison keeps by validation: GT agents configs/pqn-tuned.yaml (about
+    # 10 minutes an agent on one core), selective-search agents configs/pqn.yaml (about 5)
+    "full": Profile("small", (), {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"}, 2_000_000, (), 10, 10, 3, 1000),
     # PQN again: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand
     # steps
     "fast": Profile(
         "tiny",
         ("--samples", "4000", "--epochs", "3", "--eval-images", "20"),
-        "pqn.yaml",
+        {"gt": "pqn.yaml", "ss": "pqn.yaml"},
         40_000,
         ("train.n_envs=32", "train.validation_tasks=50", "train.validate_every=10000", "pqn.exploration_steps=20000"),
         3,
@@ -97,7 +98,15 @@ def demo_stages(
     for p in stores:
         settings = [f"train.total_steps={profile.steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
         settings += profile.settings
-        args = ["train", "--config", str(CONFIGS / profile.config), "--store", str(stores[p]), "--out", str(runs[p])]
+        args = [
+            "train",
+            "--config",
+            str(CONFIGS / profile.configs[p]),
+            "--store",
+            str(stores[p]),
+            "--out",
+            str(runs[p]),
+        ]
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)] + ray, runs[p]))
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))

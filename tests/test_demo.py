@@ -1,5 +1,7 @@
 """`avos demo`'s stages and its refusal of a wrong --world (the whole demo runs in test_cli_e2e.py)."""
 
+from pathlib import Path
+
 from typer.testing import CliRunner
 
 from avos_cli.demo import demo_stages
@@ -62,3 +64,13 @@ def test_stages_run_the_commands_of_the_app_that_runs_the_demo(tmp_path, monkeyp
     assert "memory-copy ceiling" in result.output and (tmp_path / "demo" / "stages" / "bench.done").is_file()
     assert result.exit_code == 2 and "no instance_id_map.txt" in result.output  # the failed stage's own error
     assert not (tmp_path / "demo" / "stages" / "tasks.done").exists()
+
+
+def test_the_full_demo_trains_each_proposal_type_with_the_config_validation_kept(tmp_path):
+    from avos.config import load_config
+    from avos.training import TrainConfig
+
+    stages = {name: args for name, args, _ in demo_stages(tmp_path, False, 0, 2)}
+    configs = {p: Path(stages[f"train-{p}"][stages[f"train-{p}"].index("--config") + 1]) for p in ("gt", "ss")}
+    assert {p: c.name for p, c in configs.items()} == {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"}
+    assert load_config(TrainConfig, configs["gt"]).net.lstm_hidden == 256  # the file the demo names loads
