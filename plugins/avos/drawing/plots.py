@@ -54,7 +54,7 @@ def plot_exploration(results: Mapping[str, dict], path: Path, labels: Mapping[st
         ax.set(title=panel, xlabel="actions", ylim=(0, 1.02))
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("success (target in view)")
-    axes[0][-1].legend(fontsize=8, loc="lower right")
+    axes[0][-1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1))  # beside the panels, over no curve
     save_figure(fig, path)
 
 
