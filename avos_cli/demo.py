@@ -98,15 +98,8 @@ def demo_stages(
     for p in stores:
         settings = [f"train.total_steps={profile.steps}", "train.time_limit_minutes=null", f"train.seed={seed}"]
         settings += profile.settings
-        args = [
-            "train",
-            "--config",
-            str(CONFIGS / profile.configs[p]),
-            "--store",
-            str(stores[p]),
-            "--out",
-            str(runs[p]),
-        ]
+        config = CONFIGS / profile.configs[p]
+        args = ["train", "--config", str(config), "--store", str(stores[p]), "--out", str(runs[p])]
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)] + ray, runs[p]))
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))

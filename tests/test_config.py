@@ -48,7 +48,7 @@ def test_no_suggestion_when_nothing_is_close():
         load_config(BaselinesConfig, None, ["zzzz=1"])
 
 
-def test_a_file_extends_another_and_changes_only_what_it_names(tmp_path):
+def test_a_file_extends_another_and_changes_only_what_it_names():
     tuned = load_config(TrainConfig, "configs/pqn-tuned.yaml")
     base = load_config(TrainConfig, "configs/pqn.yaml")
     changed = {k for k, v in tuned.net.model_dump().items() if base.net.model_dump()[k] != v}
