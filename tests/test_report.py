@@ -372,3 +372,23 @@ def test_the_seeds_table_gives_every_seed_and_their_mean(tmp_path):
     assert "seed_" not in table_one and "seed_" not in "\n".join(verdict_lines(text))
     inputs = next(line for line in text.splitlines() if line.startswith("| search |"))
     assert "Ours (seed 0), Ours (seed 1), Ours (seed 2)" in inputs and inputs.rstrip(" |").endswith("runs/gt")
+
+
+def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_path):
+    wins = {}
+    for name, validation, offset in (("base", [0.5, 0.7], 0), ("aux", [0.8, 0.6], 10)):
+        run = tmp_path / "runs" / name
+        (run / "seed_0").mkdir(parents=True)
+        (run / "config.yaml").write_text(f"net: {{auxiliary: {str(name == 'aux').lower()}}}\n")
+        seeds = [{"seed": k, "training_task_success": v} for k, v in enumerate(validation)]
+        write_json_atomic(run / "summary.json", {"kept_seed": 1, "seeds": seeds})
+        for k in range(2):  # seed k of run "aux" wins 10 + 5k + 10 of 40 tasks
+            wins[f"ours:{run}/seed_{k}"] = [t < 10 + 5 * k + offset for t in range(40)]
+        wins[f"ours:{run}"] = wins[f"ours:{run}/seed_1"]
+    build_report([search_output(tmp_path / "eval", wins)], tmp_path / "r", episodes=False)
+    rows = table_rows((tmp_path / "r" / "report.md").read_text(), "Ablation, Ground truth")
+    assert [r[:3] for r in rows] == [
+        [str(tmp_path / "runs" / "base"), "net.auxiliary=false", ".600 (.500 / .700)"],
+        [str(tmp_path / "runs" / "aux"), "net.auxiliary=true", "**.700 (.800 / .600)**"],
+    ]
+    assert rows[0][3].startswith(".312 (") and rows[1][3].startswith("**.562 (")  # (10+15)/80, (20+25)/80

@@ -23,7 +23,8 @@ from avos.fileio import write_bytes_atomic, write_text_atomic
 from avos.policy import parse_method
 from avos.report.episodes import EpisodeChoice, choose_episode, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
-from avos.report.seeds import seeds_table
+from avos.report.ablation import ablation_tables
+from avos.report.seeds import seed_cells, seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
 from avos.report.verdict import verdicts
 
@@ -196,9 +197,11 @@ def report_blocks(outputs, out: Path, episodes, on_progress, world: Sequence[Pat
     if tables:
         blocks.append(Block("h2", "Tables"))
         blocks += [Block("table", t) for t in tables]
-        seeds = seeds_table(tables)
+        cells = seed_cells(tables)
+        seeds = seeds_table(cells)
         if seeds is not None:
             blocks.append(Block("table", seeds))
+        blocks += [Block("table", t) for t in ablation_tables(cells)]
     figures = []
     if any(o.protocol == "exploration" for o in outputs):
         path = out / "fig4_exploration.png"

@@ -8,11 +8,12 @@ same tasks; the tables show the kept agent, this table the seeds.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from avos.policy import parse_method
-from avos.report.tables import Cell, Table, fmt_rate
+from avos.report.tables import Cell, Contest, Table, fmt_rate
 from avos.report.verdict import BOOTSTRAP_DRAWS, EpisodeData
 
 
@@ -50,38 +51,62 @@ def _seed_methods(agent: str, methods) -> dict[int, str]:
     return dict(sorted((s.seed, s.id) for s in specs if s.seed is not None and s.same_run(run)))
 
 
-def seeds_table(tables: Sequence[Table], data: EpisodeData | None = None) -> Table | None:
-    """One row per table cell and agent run whose seeds were evaluated beside it; None when none were."""
+@dataclass(frozen=True)
+class SeedCell:
+    """One cell of a table for one agent run over its seeds: the ``table``'s short name ("Table I"), the
+    ``contest`` (the cell) it belongs to, the kept ``agent``'s method id, each seed's success, their mean over seeds and
+    tasks and its 95% bootstrap interval (None with fewer than two tasks)."""
+
+    table: str
+    contest: Contest
+    agent: str
+    by_seed: dict[int, float]
+    mean: float
+    interval: tuple[float, float] | None
+
+    @property
+    def name(self) -> str:
+        """The cell as the seeds table names it: "Table I · New apartment · Ground truth"."""
+        return f"{self.table} · {self.contest.label}"
+
+    def mean_text(self) -> str:
+        """The mean with its interval: ``.476 (.441–.514)``."""
+        text = fmt_rate(self.mean)
+        return text if self.interval is None else f"{text} ({fmt_rate(self.interval[0])}–{fmt_rate(self.interval[1])})"
+
+
+def seed_cells(tables: Sequence[Table], data: EpisodeData | None = None) -> list[SeedCell]:
+    """Every (table cell, agent run) whose seeds were evaluated beside the run's kept agent on the same tasks."""
     data = data or EpisodeData()
-    found = []  # (table name, contest, agent, {seed: method})
+    cells = []
     for table in tables:
         for contest in table.contests:
             for agent in contest.rates:
                 seeds = _seed_methods(agent, contest.results.methods)
-                if seeds:
-                    found.append((table.name, contest, agent, seeds))
-    if not found:
+                if not seeds:
+                    continue
+                per_task = {k: data.per_task(contest, m) for k, m in seeds.items()}
+                keys = sorted(next(iter(per_task.values())) or {})
+                if not keys or any(p is None or sorted(p) != keys for p in per_task.values()):
+                    continue  # the seeds did not all run the same tasks: no mean to give
+                success = np.array([[per_task[k][t] for t in keys] for k in seeds])
+                by_seed = {k: float(row.mean()) for k, row in zip(seeds, success, strict=True)}
+                cells.append(SeedCell(table.name, contest, agent, by_seed,
+                                      float(success.mean()), seeds_bootstrap(success)))  # fmt: skip
+    return cells
+
+
+def seeds_table(cells: Sequence[SeedCell]) -> Table | None:
+    """One row per :class:`SeedCell` (table cell and agent run); None when there are none."""
+    if not cells:
         return None
-    numbers = sorted({k for *_, seeds in found for k in seeds})
-    rows = []
-    for name, contest, agent, seeds in found:
-        per_task = {k: data.per_task(contest, m) for k, m in seeds.items()}
-        keys = sorted(next(iter(per_task.values())) or {})
-        if not keys or any(p is None or sorted(p) != keys for p in per_task.values()):
-            continue  # the seeds did not all run the same tasks: no mean to give
-        success = np.array([[per_task[k][t] for t in keys] for k in seeds])
-        interval = seeds_bootstrap(success)
-        mean = f"{fmt_rate(float(success.mean()))}"
-        if interval is not None:
-            mean += f" ({fmt_rate(interval[0])}–{fmt_rate(interval[1])})"
-        by_seed = {k: fmt_rate(float(row.mean())) for k, row in zip(seeds, success, strict=True)}
-        rows.append([Cell(f"{name} · {contest.label}"), Cell(fmt_rate(contest.rates[agent][0])),
-                     *(Cell(by_seed.get(k, "–")) for k in numbers), Cell(mean)])  # fmt: skip
-    if not rows:
-        return None
+    numbers = sorted({k for c in cells for k in c.by_seed})
+    rows = [[Cell(c.name), Cell(fmt_rate(c.contest.rates[c.agent][0])),
+             *(Cell(fmt_rate(c.by_seed[k]) if k in c.by_seed else "–") for k in numbers), Cell(c.mean_text())]
+            for c in cells]  # fmt: skip
     sources = []
-    for _, contest, _, _ in found:
-        sources += [o for o in contest.results.sources if o not in sources]
+    for c in cells:
+        sources += [o for o in c.contest.results.sources if o not in sources]
     return Table(
         key="seeds",
         title='The agent over its seeds: the kept seed (the tables\' "Ours"), every seed, and the mean over seeds '
