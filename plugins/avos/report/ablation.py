@@ -2,9 +2,9 @@
 
 Where two or more runs were evaluated with their seeds (``ours:RUN/seed_*``) on the same proposal type, each run
 gets a row: the settings in which its ``config.yaml`` differs from the other runs', its validation success (the
-mean over seeds that ``avos choose`` ranks by, and each seed's), and for every cell of the tables the mean over
-seeds with its 95% bootstrap interval (Tables I, III and IV: Table II splits Table I by difficulty). Validation comes from the training scans only; the test columns show what
-a choice made there gives.
+mean over seeds that ``avos choose`` ranks by, and each seed's), and for every cell of Tables I, III and IV (Table
+II splits Table I by difficulty) the mean over seeds with its 95% bootstrap interval. Validation comes from the
+training scans only; the test columns show what a choice made there gives.
 """
 
 from __future__ import annotations

@@ -21,9 +21,9 @@ from avos.drawing.topdown import legend_image
 from avos.evaluation.names import THRESHOLD_METHODS, method_label, method_order
 from avos.fileio import write_bytes_atomic, write_text_atomic
 from avos.policy import parse_method
+from avos.report.ablation import ablation_tables
 from avos.report.episodes import EpisodeChoice, choose_episode, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
-from avos.report.ablation import ablation_tables
 from avos.report.seeds import seed_cells, seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
 from avos.report.verdict import verdicts
