@@ -70,3 +70,17 @@ def test_extends_errors_name_the_file(tmp_path):
     a.write_text("extends: [b.yaml]\n")
     with pytest.raises(AvosError, match=f"^{a}: 'extends' must be the path of another config file"):
         load_config(TrainConfig, a)
+
+
+def test_a_bad_key_is_reported_in_the_file_that_sets_it(tmp_path):
+    base, variant = tmp_path / "base.yaml", tmp_path / "variant.yaml"
+    base.write_text("pqn: {n_epoch: 2}\n")
+    variant.write_text("extends: base.yaml\npqn: {n_steps: 16}\n")
+    with pytest.raises(AvosError, match=f"^{base}: unknown config key 'pqn.n_epoch'; did you mean 'pqn.n_epochs'"):
+        load_config(TrainConfig, variant)
+    variant.write_text("extends: base.yaml\npqn: {n_steps: -1}\n")
+    base.write_text("pqn: {n_epochs: 2}\n")
+    with pytest.raises(AvosError, match=f"^{variant}: bad value for 'pqn.n_steps'"):
+        load_config(TrainConfig, variant)
+    with pytest.raises(AvosError, match="^--set: bad value for 'pqn.n_steps'"):  # the override sets it last
+        load_config(TrainConfig, variant, ["pqn.n_steps=-2"])

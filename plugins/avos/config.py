@@ -83,17 +83,20 @@ def load_config(
     AvosError
         Naming the file and the first offending key.
     """
-    source = str(path) if path else "defaults"
-    data = read_config_file(Path(path)) if path else {}
+    files = config_files(Path(path)) if path else []
     extra = parse_overrides(overrides)
-    data = _merge(data, extra)
+    data = {}
+    for _, tree in [*files, (overrides_source, extra)]:
+        data = _merge(data, tree)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = tuple(str(p) for p in err["loc"])
         key = ".".join(loc) or "(top level)"
-        where = overrides_source if _holds(extra, loc) else source
+        # the last to set the key: the overrides, the file given, or the file it extends that does
+        where = next((str(f) for f, tree in reversed([*files, (overrides_source, extra)]) if _holds(tree, loc)),
+                     str(path) if path else "defaults")  # fmt: skip
         if err["type"] == "extra_forbidden":
             near = nearest_key(model, loc)
             hint = f"did you mean '{near}'?" if near else "remove it or check its spelling."
@@ -101,8 +104,9 @@ def load_config(
         raise AvosError(f"{where}: bad value for '{key}': {err['msg']}.") from exc
 
 
-def read_config_file(path: Path, _seen: tuple[Path, ...] = ()) -> dict:
-    """A YAML config file as a dict, with ``extends: OTHER.yaml`` (relative to the file) merged under it.
+def config_files(path: Path, _seen: tuple[Path, ...] = ()) -> list[tuple[Path, dict]]:
+    """A YAML config file and each file it extends (``extends: OTHER.yaml``, relative to the file), the last base
+    first, each with the keys it sets itself (without ``extends``).
 
     ``extends`` lets a variant name only what it changes, each change beside its reason.
     """
@@ -118,10 +122,10 @@ def read_config_file(path: Path, _seen: tuple[Path, ...] = ()) -> dict:
         raise AvosError(f"{path}: the top level must be a mapping of keys to values.")
     base = data.pop("extends", None)
     if base is None:
-        return data
+        return [(path, data)]
     if not isinstance(base, str):
         raise AvosError(f"{path}: 'extends' must be the path of another config file, e.g. extends: pqn.yaml.")
-    return _merge(read_config_file(path.parent / base, (*_seen, path.resolve())), data)
+    return [*config_files(path.parent / base, (*_seen, path.resolve())), (path, data)]
 
 
 def _holds(tree: dict, loc: tuple[str, ...]) -> bool:
