@@ -1,5 +1,7 @@
 """Typed configs: YAML and ``--set`` overrides, and errors that say where the bad key came from."""
 
+import re
+
 import pytest
 from avos import AvosError
 from avos.baselines.base import BaselinesConfig
@@ -58,29 +60,25 @@ def test_a_file_extends_another_and_changes_only_what_it_names():
     assert load_config(TrainConfig, "configs/pqn-tuned.yaml", ["pqn.n_epochs=5"]).pqn.n_epochs == 5
 
 
-def test_extends_errors_name_the_file(tmp_path):
-    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
-    a.write_text("extends: missing.yaml\n")
-    with pytest.raises(AvosError, match=f"^{tmp_path / 'missing.yaml'}: config file not found"):
-        load_config(TrainConfig, a)
-    a.write_text("extends: b.yaml\n")
-    b.write_text("extends: a.yaml\n")
-    with pytest.raises(AvosError, match=f"^{a}: 'extends' leads back to this file"):
-        load_config(TrainConfig, a)
-    a.write_text("extends: [b.yaml]\n")
-    with pytest.raises(AvosError, match=f"^{a}: 'extends' must be the path of another config file"):
-        load_config(TrainConfig, a)
+VARIANT = "extends: b.yaml\npqn: {n_steps: -1}\n"  # a.yaml: a bad value of its own over a good base b.yaml
 
 
-def test_a_bad_key_is_reported_in_the_file_that_sets_it(tmp_path):
-    base, variant = tmp_path / "base.yaml", tmp_path / "variant.yaml"
-    base.write_text("pqn: {n_epoch: 2}\n")
-    variant.write_text("extends: base.yaml\npqn: {n_steps: 16}\n")
-    with pytest.raises(AvosError, match=f"^{base}: unknown config key 'pqn.n_epoch'; did you mean 'pqn.n_epochs'"):
-        load_config(TrainConfig, variant)
-    variant.write_text("extends: base.yaml\npqn: {n_steps: -1}\n")
-    base.write_text("pqn: {n_epochs: 2}\n")
-    with pytest.raises(AvosError, match=f"^{variant}: bad value for 'pqn.n_steps'"):
-        load_config(TrainConfig, variant)
-    with pytest.raises(AvosError, match="^--set: bad value for 'pqn.n_steps'"):  # the override sets it last
-        load_config(TrainConfig, variant, ["pqn.n_steps=-2"])
+@pytest.mark.parametrize(
+    "files, overrides, where, message",
+    [
+        ({"a": "extends: missing.yaml\n"}, [], "missing", "config file not found"),
+        ({"a": "extends: b.yaml\n", "b": "extends: a.yaml\n"}, [], "a", "'extends' leads back to this file"),
+        ({"a": "extends: [b.yaml]\n"}, [], "a", "'extends' must be the path of another config file"),
+        # a bad key is reported in the file that sets it: the base, the file given, or --set (which comes last)
+        ({"a": "extends: b.yaml\n", "b": "pqn: {n_epoch: 2}\n"}, [], "b",
+         "unknown config key 'pqn.n_epoch'; did you mean 'pqn.n_epochs'"),
+        ({"a": VARIANT, "b": "pqn: {n_epochs: 2}\n"}, [], "a", "bad value for 'pqn.n_steps'"),
+        ({"a": VARIANT, "b": "pqn: {n_epochs: 2}\n"}, ["pqn.n_steps=-2"], "--set", "bad value for 'pqn.n_steps'"),
+    ],
+)  # fmt: skip
+def test_config_errors_name_the_file_to_mend(tmp_path, files, overrides, where, message):
+    for name, text in files.items():
+        (tmp_path / f"{name}.yaml").write_text(text)
+    source = where if where == "--set" else str(tmp_path / f"{where}.yaml")
+    with pytest.raises(AvosError, match=f"^{re.escape(source)}: {re.escape(message)}"):
+        load_config(TrainConfig, tmp_path / "a.yaml", overrides)
