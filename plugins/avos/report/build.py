@@ -1,5 +1,5 @@
-"""``avos report``: a verdict per table, Tables I–IV, Figs. 3–5, one episode per method (a poster and an
-animated GIF) and the world's pictures, as Markdown and one HTML page.
+"""``avos report``: a verdict per table, Tables I–IV, the seeds and ablation tables, Figs. 3–5, one episode per
+method (a poster and an animated GIF) and the world's pictures, as Markdown and one HTML page.
 
 The report folder holds ``report.md`` (images beside it as PNG / GIF files), ``report.html`` (self-contained:
 images inlined as data URIs; its only links are to the CSVs) and ``data/*.csv``, copies of the evaluations'
