@@ -86,7 +86,7 @@ def plot_approaching(
                 ax.plot(np.arange(len(curve)), curve, marker="o", markersize=3, label=label)
     ax.set(xlabel="actions", ylabel="target confidence", ylim=(0, 1))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1))  # beside the axes, over no curve
     save_figure(fig, path)
 
 
