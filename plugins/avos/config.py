@@ -83,10 +83,10 @@ def load_config(
     AvosError
         Naming the file and the first offending key.
     """
-    files = config_files(Path(path)) if path else []
-    extra = parse_overrides(overrides)
+    # (source, keys it sets), applied in this order: the last base file first, the overrides last
+    layers = [*(config_files(Path(path)) if path else []), (overrides_source, parse_overrides(overrides))]
     data = {}
-    for _, tree in [*files, (overrides_source, extra)]:
+    for _, tree in layers:
         data = _merge(data, tree)
     try:
         return model.model_validate(data)
@@ -94,8 +94,8 @@ def load_config(
         err = exc.errors()[0]
         loc = tuple(str(p) for p in err["loc"])
         key = ".".join(loc) or "(top level)"
-        # the last to set the key: the overrides, the file given, or the file it extends that does
-        where = next((str(f) for f, tree in reversed([*files, (overrides_source, extra)]) if _holds(tree, loc)),
+        # the last layer that sets the key: the overrides, the file given, or the base file that does
+        where = next((str(source) for source, tree in reversed(layers) if _holds(tree, loc)),
                      str(path) if path else "defaults")  # fmt: skip
         if err["type"] == "extra_forbidden":
             near = nearest_key(model, loc)

@@ -18,7 +18,7 @@ import yaml
 from avos import AvosError
 from avos.policy import parse_method
 from avos.report.inputs import proposal_label
-from avos.report.seeds import SeedCell
+from avos.report.seeds import SeedCell, cell_sources
 from avos.report.tables import Cell, Table, bold_columns, fmt_rate
 from avos.selection import run_validation
 
@@ -72,19 +72,17 @@ def ablation_tables(cells: Sequence[SeedCell]) -> list[Table]:
     tables = []
     for proposals in dict.fromkeys(c.contest.results.proposals for c in cells):
         mine = [c for c in cells if c.contest.results.proposals == proposals]
-        runs = list(dict.fromkeys(parse_method(c.agent).run for c in mine))
-        if len(runs) < 2:
+        by_run: dict[Path, dict[str, SeedCell]] = {}
+        for c in mine:
+            by_run.setdefault(parse_method(c.agent).run, {})[c.name] = c
+        if len(by_run) < 2:
             continue
         names = list(dict.fromkeys(c.name for c in mine))
-        settings = differing_settings(runs)
+        settings = differing_settings(list(by_run))
         rows = []
-        for run in runs:
-            found = {c.name: c for c in mine if parse_method(c.agent).run == run}
+        for run, found in by_run.items():
             tests = [Cell(found[n].mean_text(), found[n].mean) if n in found else Cell("–") for n in names]
             rows.append([Cell(str(run)), Cell(settings[run]), _validation(run), *tests])
-        sources = []
-        for c in mine:
-            sources += [o for o in c.contest.results.sources if o not in sources]
         tables.append(Table(
             key=f"ablation-{proposals}",
             title=f"Ablation, {proposal_label(proposals)}: each run over its seeds. Validation (training scans): the "
@@ -93,7 +91,7 @@ def ablation_tables(cells: Sequence[SeedCell]) -> list[Table]:
             columns=["Run", "Settings that differ", "Validation success", *names],
             rows=bold_columns(rows, start=2),
             lead=2,
-            sources=sources,
+            sources=cell_sources(mine),
             name="Ablation",
         ))  # fmt: skip
     return tables

@@ -96,6 +96,14 @@ def seed_cells(tables: Sequence[Table], data: EpisodeData | None = None) -> list
     return cells
 
 
+def cell_sources(cells: Sequence[SeedCell]) -> list:
+    """The evaluations behind ``cells``, each once, in order of first use."""
+    sources = []
+    for c in cells:
+        sources += [o for o in c.contest.results.sources if o not in sources]
+    return sources
+
+
 def seeds_table(cells: Sequence[SeedCell]) -> Table | None:
     """One row per :class:`SeedCell` (table cell and agent run); None when there are none."""
     if not cells:
@@ -104,15 +112,12 @@ def seeds_table(cells: Sequence[SeedCell]) -> Table | None:
     rows = [[Cell(c.name), Cell(fmt_rate(c.contest.rates[c.agent][0])),
              *(Cell(fmt_rate(c.by_seed[k]) if k in c.by_seed else "–") for k in numbers), Cell(c.mean_text())]
             for c in cells]  # fmt: skip
-    sources = []
-    for c in cells:
-        sources += [o for o in c.contest.results.sources if o not in sources]
     return Table(
         key="seeds",
         title='The agent over its seeds: the kept seed (the tables\' "Ours"), every seed, and the mean over seeds '
         "with its 95% bootstrap interval over seeds and tasks.",
         columns=["Cell", "Ours (kept seed)", *(f"seed {k}" for k in numbers), "Mean over seeds (95% interval)"],
         rows=rows,
-        sources=sources,
+        sources=cell_sources(cells),
         name="Seeds",
     )
