@@ -374,6 +374,22 @@ def test_the_seeds_table_gives_every_seed_and_their_mean(tmp_path):
     assert "Ours (seed 0), Ours (seed 1), Ours (seed 2)" in inputs and inputs.rstrip(" |").endswith("runs/gt")
 
 
+def test_the_seeds_table_gives_fig5s_share_successful_of_the_tasks_starting_low(tmp_path):
+    # 20 tasks start below 0.5 confidence, 10 above (every seed succeeds there: Fig. 5 leaves them out);
+    # seed k succeeds on the first 5 + 5k of the low ones
+    outcomes = {f"{OURS}/seed_{k}": [(t < 5 + 5 * k, 0.2) for t in range(20)] + [(True, 0.8)] * 10 for k in range(3)}
+    outcomes = {OURS: outcomes[f"{OURS}/seed_1"], **outcomes}
+    rows = [{"task": t, "method": m, "success": won, **dict(zip(CONFIDENCE_COLUMNS, [c0] * 11, strict=True))}
+            for m, tasks in outcomes.items() for t, (won, c0) in enumerate(tasks)]  # fmt: skip
+    folder = write_output(tmp_path / "approach", "approaching", "gt", rows, summarize_approaching(rows, [*outcomes]))
+    build_report([folder], tmp_path / "r", episodes=False)
+    text = (tmp_path / "r" / "report.md").read_text()
+    row = next(r for r in table_rows(text, "The agent over its seeds") if r[0].startswith("Fig. 5"))
+    assert row[:5] == ["Fig. 5 · Ground truth · share successful", ".500", ".250", ".500", ".750"]
+    assert row[5].startswith(".500 (")
+    assert "## Verdict" not in text  # no baseline to compare with
+
+
 def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_path):
     wins = {}
     for name, validation, offset in (("base", [0.5, 0.7], 0), ("aux", [0.8, 0.6], 10)):

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 from avos.evaluation.metrics import ConfidenceCurve, Rate, SearchStats
 from avos.evaluation.names import method_label, method_order
+from avos.evaluation.subtasks import APPROACH_BELOW
 from avos.policy import parse_method
 from avos.report.inputs import (
     EvalOutput,
@@ -43,14 +44,15 @@ class Contest:
     """The success rates a table compares in one cell group (those of which the best is bold), for the verdict.
 
     ``label`` names the group as the table does; ``where`` selects its episodes in the CSVs (column → value,
-    e.g. ``{"scenario": "test_arrangement"}``); ``rates`` maps each method id to its (rate, interval), in the
-    table's row order.
+    e.g. ``{"scenario": "test_arrangement"}``) and ``below`` further (column → the bound its value stays under,
+    e.g. ``{"conf_0": 0.5}``); ``rates`` maps each method id to its (rate, interval), in the table's row order.
     """
 
     label: str
     results: Results
     where: dict[str, str]
     rates: dict[str, tuple[float, list]]
+    below: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -325,19 +327,27 @@ def table_four(outputs: Sequence[EvalOutput]) -> Table | None:
 # -- Fig. 5 in numbers ---------------------------------------------------------------------------------
 def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
     """The numbers of Fig. 5: per method (the agent's successful and unsuccessful cases apart), the tasks
-    starting below 0.5 confidence, their share and the mean confidence at the start and after the last action."""
+    starting below 0.5 confidence, their share and the mean confidence at the start and after the last action.
+
+    Its contests hold the agents' shares of successful tasks, one per proposal type, so that the seeds table shows
+    them over seeds; they compare no baseline (the paper compares the approaching baselines by their curves).
+    """
     approach = results_of(outputs, "approaching")
     if not approach:
         return None
-    rows = []
+    rows, contests = [], []
     for r in approach:
+        shares = {}  # agent → (its share of successful tasks, no interval)
         suffix = f" ({proposal_label(r.proposals)})" if len(approach) > 1 else ""
         for label, picks in _rows(approach):
             method = picks.get(r.proposals)
             if method is None:
                 continue
             result = r.methods[method]
-            parts = ("all", "successful", "unsuccessful") if parse_method(method).is_agent else ("all",)
+            agent = parse_method(method).is_agent
+            parts = ("all", "successful", "unsuccessful") if agent else ("all",)
+            if agent and result.get("share_successful") is not None:
+                shares[method] = (result["share_successful"], [None, None])
             for part in parts:
                 p = ConfidenceCurve.from_json(result[part])
                 curve = p.mean_confidence or [None]
@@ -354,6 +364,8 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
                         Cell(fmt_rate(curve[-1])),
                     ]
                 )
+        label = f"{proposal_label(r.proposals)} · share successful"
+        contests.append(Contest(label, r, {}, shares, below={"conf_0": APPROACH_BELOW}))
     return Table(
         key="fig5_numbers",
         title="Fig. 5 in numbers: the tasks whose initial target confidence is below 0.5.",
@@ -361,6 +373,8 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
         rows=rows,
         lead=2,
         sources=_sources(approach),
+        contests=contests,
+        name="Fig. 5",
     )
 
 

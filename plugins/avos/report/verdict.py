@@ -119,7 +119,9 @@ class EpisodeData:
             budget = source.summary.budget
             outcomes: dict[tuple, list[bool]] = {}
             for r in rows:
-                if all(r.get(k) == v for k, v in contest.where.items()):
+                if all(r.get(k) == v for k, v in contest.where.items()) and all(
+                    float(r[k]) < v for k, v in contest.below.items()
+                ):
                     key = tuple(r.get(c) for c in TASK_COLUMNS)
                     outcomes.setdefault(key, []).append(succeeded(r, contest.results.protocol, budget))
             return {k: sum(v) / len(v) for k, v in outcomes.items()}
