@@ -408,3 +408,9 @@ def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_
         [str(tmp_path / "runs" / "aux"), "net.auxiliary=true", "**.700 (.800 / .600)**"],
     ]
     assert rows[0][3].startswith(".312 (") and rows[1][3].startswith("**.562 (")  # (10+15)/80, (20+25)/80
+    # the seeds table names the run of each row
+    seeds = table_rows((tmp_path / "r" / "report.md").read_text(), "The agent over its seeds")
+    assert [r[:5] for r in seeds if r[0].startswith("Table I ")] == [
+        ["Table I · New object arrangement · Ground truth", "Ours (base)", ".375", ".250", ".375"],
+        ["Table I · New object arrangement · Ground truth", "Ours (aux)", ".625", ".500", ".625"],
+    ]

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avos.evaluation.names import method_label
 from avos.policy import parse_method
 from avos.report.tables import Cell, Contest, Table, fmt_rate
 from avos.report.verdict import BOOTSTRAP_DRAWS, EpisodeData
@@ -105,18 +106,24 @@ def cell_sources(cells: Sequence[SeedCell]) -> list:
 
 
 def seeds_table(cells: Sequence[SeedCell]) -> Table | None:
-    """One row per :class:`SeedCell` (table cell and agent run); None when there are none."""
+    """One row per :class:`SeedCell` (table cell and agent run, the run named when there are several); None when
+    there are none."""
     if not cells:
         return None
     numbers = sorted({k for c in cells for k in c.by_seed})
-    rows = [[Cell(c.name), Cell(fmt_rate(c.contest.rates[c.agent][0])),
+    agents = list(dict.fromkeys(c.agent for c in cells))
+    named = len(agents) > 1  # several runs: a column names each row's
+    rows = [[Cell(c.name), *([Cell(method_label(c.agent, agents))] if named else []),
+             Cell(fmt_rate(c.contest.rates[c.agent][0])),
              *(Cell(fmt_rate(c.by_seed[k]) if k in c.by_seed else "–") for k in numbers), Cell(c.mean_text())]
             for c in cells]  # fmt: skip
+    lead = ["Cell", "Agent"] if named else ["Cell"]
     return Table(
         key="seeds",
         title='The agent over its seeds: the kept seed (the tables\' "Ours"), every seed, and the mean over seeds '
         "with its 95% bootstrap interval over seeds and tasks.",
-        columns=["Cell", "Ours (kept seed)", *(f"seed {k}" for k in numbers), "Mean over seeds (95% interval)"],
+        columns=[*lead, "Ours (kept seed)", *(f"seed {k}" for k in numbers), "Mean over seeds (95% interval)"],
+        lead=len(lead),
         rows=rows,
         sources=cell_sources(cells),
         name="Seeds",
