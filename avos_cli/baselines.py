@@ -48,42 +48,51 @@ def _thresholds(text: str) -> list[float]:
 def tune_threshold_command(
     store: Path = typer.Option(..., help="Feature store (`avos cache-features` output); only its training scans run."),
     method: str = typer.Option(
-        "random-threshold", help="random-threshold (search protocol) | certainty-threshold (termination protocol)."
+        "random-threshold",
+        help="random-threshold (search protocol) | certainty-threshold (termination protocol) | ours:RUN (the "
+        "agent's declare margin, in --protocol).",
     ),
-    thresholds: str = typer.Option("0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9", help="Candidates, comma-separated."),
-    out: Path = typer.Option(
-        ..., help="Output folder: baselines.yaml (the chosen threshold), tuning.json, tuning.png."
+    protocol: str = typer.Option(None, help="search | termination: where the agent's margin is tuned."),
+    thresholds: str = typer.Option(
+        None,
+        help="Candidates, comma-separated (default: 0.1,...,0.9 for a threshold; -20,-10,-5,-2.5,0,2.5,5,10,20 for "
+        "the agent's declare margin, in reward units).",
     ),
+    out: Path = typer.Option(..., help="Output folder: baselines.yaml (the chosen value), tuning.json, tuning.png."),
     tasks: int = typer.Option(1000, min=1, help="Validation tasks on the training scans."),
     seed: int = typer.Option(0, help="Seed of the validation tasks (as train.seed) and of the episodes."),
     repeats_random: int = typer.Option(10, min=1, help="Runs of each task for random methods."),
     workers: int = typer.Option(2, min=1, help="Worker processes."),
     executor: str = EXECUTOR,
     ray_address: str = RAY_ADDRESS,
-    baselines_config: Path = typer.Option(None, help="YAML of the baselines' other settings (default: built-in)."),
+    baselines_config: Path = typer.Option(
+        None, help="YAML of the methods' other settings (default: built-in), e.g. another tuning's baselines.yaml."
+    ),
     set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set rotating_turns=5."),
 ) -> None:
-    """Choose a threshold baseline's threshold on validation tasks of the training scans (never the test scans);
-    pass OUT/baselines.yaml to `avos eval --baselines-config`."""
+    """Choose a threshold baseline's threshold, or the agent's declare margin, on validation tasks of the training
+    scans (never the test scans); pass OUT/baselines.yaml to `avos eval --baselines-config`."""
     from avos.baselines import BaselinesConfig
     from avos.config import load_config
-    from avos.evaluation.tuning import tune_threshold
+    from avos.evaluation.tuning import tune_threshold, tuned_setting
 
-    console.print(f"Tuning {method}'s threshold on {tasks} validation tasks into [bold]{out}[/]")
-    candidates = _thresholds(thresholds)
-    table = number_table(f"{method}, validation (training scans)", ("threshold", "episodes", "success", "95% CI"))
+    setting, protocol = tuned_setting(method, protocol)
+    label = setting.replace("_", " ")
+    console.print(f"Tuning {method}'s {label} ({protocol} protocol) on {tasks} validation tasks into [bold]{out}[/]")
+    candidates = None if thresholds is None else _thresholds(thresholds)
+    table = number_table(f"{method}, validation (training scans)", (label, "episodes", "success", "95% CI"))
 
-    def show(threshold, rate) -> None:
+    def show(value, rate) -> None:
         lo, hi = rate.success_rate_ci
-        table.add_row(f"{threshold:g}", f"{rate.episodes:,}", f"{rate.success_rate:.3f}", f"{lo:.3f}–{hi:.3f}")
-        console.print(f"  threshold {threshold:g}: success {rate.success_rate:.3f}")
+        table.add_row(f"{value:g}", f"{rate.episodes:,}", f"{rate.success_rate:.3f}", f"{lo:.3f}–{hi:.3f}")
+        console.print(f"  {label} {value:g}: success {rate.success_rate:.3f}")
 
     choice = tune_threshold(
         store, method, candidates, out, load_config(BaselinesConfig, baselines_config, set_), tasks, seed,
-        repeats_random, workers, executor, ray_address, on_candidate=show,
+        repeats_random, workers, executor, ray_address, on_candidate=show, protocol=protocol,
     )  # fmt: skip
     console.print(table)
-    console.print(f"Chosen: threshold {choice.chosen:g}; settings in [bold]{out / 'baselines.yaml'}[/]")
+    console.print(f"Chosen: {label} {choice.chosen:g}; settings in [bold]{out / 'baselines.yaml'}[/]")
 
 
 def bench_bayesian_command(

@@ -95,12 +95,12 @@ def test_eval_subtasks_command_termination(store, tmp_path):
     assert summary["methods"]["certainty-threshold"]["all"]["episodes"] == 6
 
 
-def saved_agent(store, run, previous_action=False):
+def saved_agent(store, run, previous_action=False, tasks=None):
     from sb3_drqn import DRQN, VecPreviousAction
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    tables = check_tasks(store, some_tasks(store))
-    env = SearchEnv(tables, tasks=some_tasks(store))
+    tasks = tasks or some_tasks(store)
+    env = SearchEnv(check_tasks(store, tasks), tasks=tasks)
     if previous_action:
         env = VecPreviousAction(DummyVecEnv([lambda: env]))
     net = dict(pre_lstm=[16], lstm_hidden=16, value=[16], advantage=[16])
@@ -236,3 +236,40 @@ def test_the_agent_terminates_batched_as_one_by_one(store, tmp_path, monkeypatch
     with open(tmp_path / "batched" / "episodes.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len({(r["declared"], r["oracle_steps"]) for r in rows}) > 1  # something to compare
+
+
+def test_a_declare_margin_declares_where_declare_beats_the_other_actions_by_it(store, tmp_path):
+    from avos.baselines import BaselinesConfig
+    from avos.evaluation.agent import DrqnPolicy
+    from avos.evaluation.methods import MethodFactory
+    from avos.training import declare_bias
+
+    model = saved_agent(store, tmp_path / "run", previous_action=True)
+    tasks = some_tasks(store, per_scan=4)
+    method = f"ours:{tmp_path / 'run'}"
+    # the gap between declare's Q-value and the best other action's at each task's first pose
+    policy = DrqnPolicy(tmp_path / "run", check_tasks(store, tasks))
+    env = policy.batch_env(tasks, 125)
+    obs = env.reset()
+    layers, hidden = model.policy.q_net.lstm_state_shape
+    zeros = torch.zeros(layers, len(tasks), hidden)
+    with torch.no_grad():
+        q = model.policy.step(model.policy.obs_to_tensor(obs)[0], (zeros, zeros), torch.ones(len(tasks)))[0].numpy()
+    gap = q[:, 0] - q[:, 1:].max(axis=1)
+    margin = float(np.median(gap))
+    declared = {}
+    for m in (-1e6, margin, 1e6):
+        factory = MethodFactory(BaselinesConfig(declare_margin=m))
+        for name, kwargs in (("batched", {}), ("one_by_one", {"batched": False})):
+            evaluate_subtask("termination", store, tasks, [method], tmp_path / f"{m}-{name}", factory=factory, **kwargs)
+        texts = [(tmp_path / f"{m}-{name}" / "episodes.csv").read_text() for name in ("batched", "one_by_one")]
+        assert texts[0] == texts[1]
+        with open(tmp_path / f"{m}-batched" / "episodes.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        declared[m] = [r["declared"] == "True" and r["oracle_steps"] == "0" for r in rows]
+    assert all(declared[-1e6]) and not any(declared[1e6])
+    assert declared[margin] == list(gap > margin) and 0 < sum(declared[margin]) < len(tasks)
+    # a PQN agent's Q-values are in its scaled reward units; the margin is in the env's
+    model.reward_scale = 0.1
+    assert declare_bias(model, 5.0)[0] == pytest.approx(-0.5) and not declare_bias(model, 5.0)[1:].any()
+    assert declare_bias(model, 0.0) is None

@@ -1,7 +1,9 @@
 """A baseline's threshold chosen on validation tasks of the training scans (`avos tune-threshold`)."""
 
+import csv
 import json
 
+import numpy as np
 import pytest
 from avos import AvosError
 from avos.baselines import BaselinesConfig
@@ -104,3 +106,36 @@ def test_the_report_names_the_threshold_each_evaluation_ran_at(store, tmp_path):
         cells = dict(zip([c.strip() for c in header.strip("|").split("|")],
                          [c.strip() for c in row.strip("|").split("|")], strict=True))  # fmt: skip
         assert cells["Threshold"] == threshold
+
+
+def test_the_agents_declare_margin_is_tuned_in_the_protocol_asked(store, tmp_path):  # noqa: F811
+    from tests.test_eval_cli import saved_agent
+
+    saved_agent(store, tmp_path / "run", tasks=validation_tasks(load_tables(store, split="train"), 5, 0))
+    agent = f"ours:{tmp_path / 'run'}"
+    out = tmp_path / "tune"
+    choice = tune_threshold(store, agent, (1e6, 0.0, -1e6), out, count=40, protocol="termination")
+    with open(candidate_folder(out, -1e6, "declare_margin") / "episodes.csv") as fh:
+        swapped = [r["swapped"] == "True" for r in csv.DictReader(fh)]
+    # always declaring succeeds on the target rows, never declaring on the swapped ones
+    assert choice.results[-1e6].success_rate == pytest.approx(1 - np.mean(swapped))
+    assert choice.results[1e6].success_rate == pytest.approx(np.mean(swapped))
+    rates = {m: r.success_rate for m, r in choice.results.items()}
+    best = max(rates.values())
+    assert choice.chosen == min((m for m in rates if rates[m] == best), key=abs)  # a tie keeps the nearest 0
+    assert load_config(BaselinesConfig, out / "baselines.yaml").declare_margin == choice.chosen
+    assert json.loads((out / "tuning.json").read_text())["setting"] == "declare_margin"
+    search = tune_threshold(store, agent, (1e6,), tmp_path / "search", count=10, protocol="search")
+    assert search.results[1e6].success_rate == 0  # an agent that never declares never succeeds
+
+
+def test_the_agent_needs_a_protocol_and_one_run(store, tmp_path):  # noqa: F811
+    with pytest.raises(AvosError, match="give --protocol search or termination"):
+        tune_threshold(store, f"ours:{tmp_path / 'run'}", (0.0,), tmp_path / "a")
+    with pytest.raises(AvosError, match="no declaration threshold"):
+        tune_threshold(store, f"ours:{tmp_path / 'run'}/seed_*", (0.0,), tmp_path / "a", protocol="search")
+    with pytest.raises(AvosError, match="tuned in the termination protocol"):
+        tune_threshold(store, "certainty-threshold", (0.3,), tmp_path / "a", protocol="search")
+    result = CliRunner().invoke(app, ["tune-threshold", "--store", str(store), "--method", f"ours:{tmp_path / 'run'}",
+                                      "--out", str(tmp_path / "c")])  # fmt: skip
+    assert result.exit_code == 2 and "give --protocol search or termination" in result.output

@@ -33,6 +33,7 @@ from avos.drawing.plots import plot_learning_curve
 from avos.env import EnvConfig, SearchVecEnv, Task, load_tables
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
+from avos.env.rules import DECLARE, NUM_ACTIONS
 from avos.evaluation.tasks import validation_tasks
 from avos.fileio import atomic_path, write_json_atomic, write_text_atomic
 from avos.parallel import check_resources, progress_channel, run_units
@@ -190,13 +191,25 @@ def agent_view(env: SearchVecEnv, keys: Collection[str]) -> VecEnv:
     return VecPreviousAction(env) if PREVIOUS_ACTION_KEY in keys else env
 
 
-def greedy_policy(model: BaseAlgorithm) -> Callable[[dict, np.ndarray], np.ndarray]:
-    """``model``'s greedy actions on batches of observations, its recurrent state carried between calls."""
-    state = None
+def declare_bias(model: BaseAlgorithm, margin: float) -> np.ndarray | None:
+    """The Q-value offsets that make ``declare`` ``model``'s greedy action only when its Q-value beats every other
+    action's by ``margin`` (in the env's reward units: a PQN model's Q-values are scaled by its ``reward_scale``;
+    negative: declares more readily); None for 0, the plain argmax."""
+    if margin == 0:
+        return None
+    bias = np.zeros(NUM_ACTIONS, np.float32)
+    bias[DECLARE] = -margin * getattr(model, "reward_scale", 1.0)
+    return bias
+
+
+def greedy_policy(model: BaseAlgorithm, declare_margin: float = 0.0) -> Callable[[dict, np.ndarray], np.ndarray]:
+    """``model``'s greedy actions on batches of observations, its recurrent state carried between calls;
+    ``declare_margin`` as in :func:`declare_bias`."""
+    state, bias = None, declare_bias(model, declare_margin)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:
         nonlocal state
-        action, state = model.predict(obs, state, starts, deterministic=True)
+        action, state = model.predict(obs, state, starts, deterministic=True, q_bias=bias)
         return action
 
     return act

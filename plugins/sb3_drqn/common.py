@@ -102,15 +102,19 @@ class RecurrentQMixin:
         state: tuple[np.ndarray, ...] | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
+        q_bias: np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """Greedy (``deterministic=True``) or ε-greedy actions and the next LSTM state.
 
         Same signature and shapes as sb3-contrib's ``RecurrentPPO.predict``: ``state`` is ``(h, c)``, each
         ``(lstm_layers, n_envs, lstm_hidden)`` (None: zeros), ``episode_start`` marks the envs whose state is
-        reset.
+        reset. ``q_bias`` (``(n_actions,)``, not in SB3's signature) is added to the Q-values before the greedy
+        choice: ``-m`` at one action makes it win only by a margin ``m``.
         """
         epsilon = 0.0 if deterministic else self.exploration_rate
-        return self.policy.predict(observation, state, episode_start, deterministic, exploration_rate=epsilon)
+        return self.policy.predict(
+            observation, state, episode_start, deterministic, exploration_rate=epsilon, q_bias=q_bias
+        )
 
 
 def load_with_full_observations(

@@ -575,12 +575,16 @@ class RecurrentDuelingQPolicy(BasePolicy):
         lstm_states: LSTMStates,
         episode_starts: th.Tensor,
         exploration_rate: float = 0.0,
+        q_bias: th.Tensor | None = None,
     ) -> tuple[th.Tensor, LSTMStates]:
         """ε-greedy actions; the LSTM state advances on every step, whichever action is taken.
 
-        A random action is uniform over the allowed actions (all actions without a mask key).
+        A random action is uniform over the allowed actions (all actions without a mask key). ``q_bias``
+        (``(n_actions,)``), when given, is added to the Q-values before the greedy choice.
         """
         q_values, states = self.step(obs, lstm_states, episode_starts)
+        if q_bias is not None:
+            q_values = q_values + q_bias
         return epsilon_greedy(q_values, exploration_rate), states
 
     def _predict(self, observation: Any, deterministic: bool = True) -> th.Tensor:
@@ -597,6 +601,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
         exploration_rate: float = 0.0,
+        q_bias: np.ndarray | None = None,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """Actions and the next LSTM state, with the same arguments and shapes as sb3-contrib's RecurrentPPO.
 
@@ -613,6 +618,9 @@ class RecurrentDuelingQPolicy(BasePolicy):
             instead.
         exploration_rate
             Probability of a random (allowed) action per env.
+        q_bias
+            ``(n_actions,)`` added to every env's Q-values before the greedy choice (e.g. a margin an action must
+            win by); None: plain argmax.
         """
         self.set_training_mode(False)
         obs_tensor, vectorized_env = self.obs_to_tensor(observation)
@@ -625,7 +633,8 @@ class RecurrentDuelingQPolicy(BasePolicy):
         with th.no_grad():
             states = tuple(th.as_tensor(np.asarray(s), dtype=th.float32, device=self.device) for s in state)
             starts = th.as_tensor(np.asarray(episode_start), dtype=th.float32, device=self.device).reshape(-1)
-            actions, states = self.act(obs_tensor, states, starts, exploration_rate)
+            bias = None if q_bias is None else th.as_tensor(q_bias, dtype=th.float32, device=self.device)
+            actions, states = self.act(obs_tensor, states, starts, exploration_rate, bias)
         actions = actions.cpu().numpy()
         if not vectorized_env:
             actions = actions.squeeze(axis=0)

@@ -46,9 +46,10 @@ class BayesianConfig(Strict):
 
 
 class BaselinesConfig(Strict):
-    """Settings of every baseline (docs/task.md, "Baselines and evaluations")."""
+    """Settings of every baseline, and the agent's declaration rule (docs/task.md, "Baselines and evaluations")."""
 
     threshold: float = Field(0.3, ge=0, le=1)  # random-threshold and certainty-threshold declare above it
+    declare_margin: float = 0.0  # ours declares when declare's Q-value beats every other's by this (reward units)
     termination_random_p: float = Field(0.5, ge=0, le=1)  # random's chance to declare in the termination subtask
     rotating_turns: int = Field(11, ge=1)  # rotating: cw turns before it stops (11 shows all 12 headings)
     aic_threshold: float = Field(0.5, ge=0, le=1)  # AIC declares above it

@@ -189,16 +189,21 @@ def plot_sweep_curves(
 
 
 def plot_threshold_tuning(
-    points: Sequence[tuple[float, float, float, float]], chosen: float, method: str, path: Path
+    points: Sequence[tuple[float, float, float, float]],
+    chosen: float,
+    method: str,
+    path: Path,
+    setting: str = "threshold",
 ) -> None:
-    """Validation success against a baseline's threshold, ``(threshold, success, low, high)`` per candidate, with
-    the 95% intervals as a band and the chosen threshold marked."""
+    """Validation success against a method's tuned ``setting`` (a baseline's threshold, the agent's declare
+    margin), ``(value, success, low, high)`` per candidate, with the 95% intervals as a band and the chosen value
+    marked."""
     fig, ax = pyplot().subplots(figsize=(5, 3.2))
     t, success, low, high = (np.array(column, dtype=float) for column in zip(*points, strict=True))
     ax.fill_between(t, low, high, color="C0", alpha=0.2, label="95% interval")
     ax.plot(t, success, "o-", color="C0", label=method)
     ax.axvline(chosen, color="C3", linestyle=":", label=f"chosen: {chosen:g}")
-    ax.set(xlabel="threshold", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.set(xlabel=setting.replace("_", " "), ylabel="validation success (training scans)", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path)

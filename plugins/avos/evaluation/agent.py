@@ -36,10 +36,11 @@ class DrqnPolicy:
     embeddings themselves, so it runs on any store of its embedding width.
 
     ``wants_to_declare`` feeds the observation through the network too (the state moves on) and is true
-    when the greedy action is ``declare``. An agent trained with its previous action as an input
-    (``net.previous_action``) gets the move that brought the robot to its pose: its own choice, or the oracle's
-    in the termination protocol; one trained with the target's row or the visited poses as inputs gets them as
-    :class:`~avos.env.inputs.VecAgentInputs` computes them in training.
+    when the greedy action is ``declare``. With a ``declare_margin``, ``declare`` is the greedy action only when
+    its Q-value beats every other action's by that much (the plain argmax, the paper's rule, at 0). An agent
+    trained with its previous action as an input (``net.previous_action``) gets the move that brought the robot to
+    its pose: its own choice, or the oracle's in the termination protocol; one trained with the target's row or
+    the visited poses as inputs gets them as :class:`~avos.env.inputs.VecAgentInputs` computes them in training.
 
     Parameters
     ----------
@@ -48,14 +49,17 @@ class DrqnPolicy:
         folders ``RUN/seed_K`` (that seed's ``best.zip``).
     tables
         The store the agent will see; its embedding width must match the model's.
+    declare_margin
+        How much ``declare``'s Q-value must beat the best other action's, in the env's reward units (negative:
+        declares more readily).
     """
 
-    def __init__(self, run: Path, tables: SearchTables):
+    def __init__(self, run: Path, tables: SearchTables, declare_margin: float = 0.0):
         # torch loads only when the agent is evaluated
         from sb3_drqn import load_with_full_observations
         from sb3_drqn.wrappers import PREVIOUS_ACTION_KEY, one_hot
 
-        from avos.training import run_algorithm
+        from avos.training import declare_bias, run_algorithm
 
         path, root = agent_files(Path(run))
         self.name = f"ours:{run}"
@@ -77,6 +81,8 @@ class DrqnPolicy:
                 f"{path}: the model reads embeddings of width {want}, the store {tables.path} has "
                 f"{tables.embedding_dim}; evaluate on a store built with the model's embedding model."
             )
+        self.declare_margin = declare_margin
+        self._bias = declare_bias(self.model, declare_margin)
         self._dtypes = {key: space[key].dtype for key in space.spaces}
         self._tables = tables
         self._previous_key = PREVIOUS_ACTION_KEY if PREVIOUS_ACTION_KEY in space.spaces else None
@@ -120,7 +126,7 @@ class DrqnPolicy:
             batch[AUXILIARY_KEY] = self._auxiliary
         self._pose = pose
         action, self._state = self.model.predict(
-            batch, self._state, episode_start=np.array([self._start]), deterministic=True
+            batch, self._state, episode_start=np.array([self._start]), deterministic=True, q_bias=self._bias
         )
         self._start = False
         self._chosen = int(np.asarray(action).reshape(-1)[0])
@@ -137,7 +143,7 @@ class DrqnPolicy:
         """The agent's greedy actions on a batch of :meth:`batch_env`'s observations, one forward pass a step."""
         from avos.training import greedy_policy
 
-        return greedy_policy(self.model)
+        return greedy_policy(self.model, self.declare_margin)
 
     def wants_to_declare(self, obs: dict, info: dict) -> bool:
         return self.act(obs, info) == DECLARE

@@ -22,7 +22,8 @@ PolicyFactory = Callable[[str, SearchTables], Policy]
 def _agent(spec: MethodSpec, tables: SearchTables, baselines) -> Policy:
     from avos.evaluation.agent import DrqnPolicy  # torch and SB3 load only when the agent runs
 
-    return DrqnPolicy(spec.folder, tables)
+    margin = baselines.declare_margin if baselines is not None else 0.0
+    return DrqnPolicy(spec.folder, tables, declare_margin=margin)
 
 
 def _baseline(spec: MethodSpec, tables: SearchTables, baselines) -> Policy:
