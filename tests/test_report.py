@@ -414,3 +414,14 @@ def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_
         ["Table I · New object arrangement · Ground truth", "Ours (base)", ".375", ".250", ".375"],
         ["Table I · New object arrangement · Ground truth", "Ours (aux)", ".625", ".500", ".625"],
     ]
+
+
+def test_search_outcomes_tell_a_wrong_declaration_from_a_search_out_of_actions(tmp_path):
+    ends = {OURS: ["found", "wrong", "out", "out"], "bayesian": ["found", "found", "found", "wrong"]}
+    rows = [{"task": k, "repeat": 0, "method": m, "scenario": "test_apartment", "difficulty": "hard",
+             "declared": end != "out", "success": end == "found", "steps": 9 if end != "out" else 125, "shortest": 5}
+            for m, outcomes in ends.items() for k, end in enumerate(outcomes)]  # fmt: skip
+    folder = write_output(tmp_path / "search", "search", "gt", rows, summarize_search(rows, list(ends)))
+    build_report([folder], tmp_path / "report", episodes=False)
+    body = table_rows((tmp_path / "report" / "report.md").read_text(), "How the search episodes end")
+    assert body == [["New apartment", "Ours", ".250", ".250", ".500"], ["", "Bayesian", ".750", ".250", ".000"]]
