@@ -103,15 +103,18 @@ def demo_stages(
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)] + ray, runs[p]))
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))
-    # the threshold baselines' thresholds, chosen on training-scan tasks as the agent's checkpoints are
+    # the threshold baselines' thresholds, then the agent's declare margin beside them (one file for the protocol's
+    # evaluations), chosen on training-scan tasks as the agent's checkpoints are
     thresholds = {}
     for p in stores:
         for method, protocol in (("random-threshold", "search"), ("certainty-threshold", "termination")):
-            folder = out / "thresholds" / f"{method}-{p}"
-            args = ["tune-threshold", "--store", str(stores[p]), "--method", method, "--out", str(folder)]
-            stages.append((f"threshold-{protocol}-{p}", args + ["--tasks", str(profile.validation_tasks), *common],
-                           folder))  # fmt: skip
-            thresholds[protocol, p] = ["--baselines-config", str(folder / "baselines.yaml")]
+            baseline, agent = out / "thresholds" / f"{method}-{p}", out / "thresholds" / f"ours-{protocol}-{p}"
+            tune = ["tune-threshold", "--store", str(stores[p]), "--tasks", str(profile.validation_tasks), *common]
+            stages.append((f"threshold-{protocol}-{p}", tune + ["--method", method, "--out", str(baseline)], baseline))
+            margin = ["--method", f"ours:{runs[p]}", "--protocol", protocol, "--out", str(agent)]
+            margin += ["--baselines-config", str(baseline / "baselines.yaml")]
+            stages.append((f"margin-{protocol}-{p}", tune + margin, agent))
+            thresholds[protocol, p] = ["--baselines-config", str(agent / "baselines.yaml")]
     for p in stores:
         folder = evals / f"search-{p}"
         methods = _methods([f"ours:{runs[p]}", "random", "random-threshold", "bayesian"])
@@ -126,7 +129,9 @@ def demo_stages(
     for kind, p, task_kind, methods in subtasks:
         folder = evals / f"{kind}-{p}"
         args = ["eval-subtasks", "--kind", kind, "--store", str(stores[p]), "--tasks", str(tasks[task_kind])]
-        extra = ["--set", f"aic_weights={aic}"] if "aic" in methods else thresholds.get((kind, p), [])
+        # the agent's search margin serves every protocol but termination, which has its own
+        extra = thresholds["termination" if kind == "termination" else "search", p]
+        extra += ["--set", f"aic_weights={aic}"] if "aic" in methods else []
         stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common, *extra], folder))
     report = ["report", str(evals), "--out", str(out / "report"), "--world-stats", str(stats)]
     stages.append(("report", report, out / "report"))

@@ -74,3 +74,24 @@ def test_the_full_demo_trains_each_proposal_type_with_the_config_validation_kept
     configs = {p: Path(stages[f"train-{p}"][stages[f"train-{p}"].index("--config") + 1]) for p in ("gt", "ss")}
     assert {p: c.name for p, c in configs.items()} == {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"}
     assert load_config(TrainConfig, configs["gt"]).net.lstm_hidden == 256  # the file the demo names loads
+
+
+def test_each_evaluation_reads_the_agents_margin_tuned_after_its_baselines_threshold(tmp_path):
+    stages = demo_stages(tmp_path, True, 0, 2)
+    order = [name for name, _, _ in stages]
+    args = {name: a for name, a, _ in stages}
+    products = {name: p for name, _, p in stages}
+
+    def value(name, flag):
+        return args[name][args[name].index(flag) + 1]
+
+    evaluations = [n for n in order if n.split("-")[0] in ("eval", "exploration", "approaching", "termination")]
+    assert len(evaluations) == 6
+    for name in evaluations:
+        p = name.rsplit("-", 1)[1]
+        protocol = "termination" if name.startswith("termination") else "search"
+        margin, threshold = f"margin-{protocol}-{p}", f"threshold-{protocol}-{p}"
+        assert order.index(threshold) < order.index(margin) < order.index(name)
+        assert value(margin, "--method") == f"ours:{tmp_path / 'runs' / p}" and value(margin, "--protocol") == protocol
+        assert value(margin, "--baselines-config") == str(products[threshold] / "baselines.yaml")
+        assert value(name, "--baselines-config") == str(products[margin] / "baselines.yaml")
