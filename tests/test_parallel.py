@@ -34,7 +34,9 @@ def test_every_unit_runs_once_in_any_order(tmp_path):
 
 
 def interrupt_when_started(folder: Path, count: int) -> None:
-    """Send this process Ctrl-C once ``count`` units have started (from a thread)."""
+    """Send this process Ctrl-C once ``count`` units have started (from a thread). Python's own handler is put
+    back first: a shell starts a background job with Ctrl-C ignored, and then no KeyboardInterrupt would come."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def watch():
         while len(markers(folder, "started")) < count:
