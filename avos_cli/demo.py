@@ -130,7 +130,7 @@ def demo_stages(
         folder = evals / f"{kind}-{p}"
         args = ["eval-subtasks", "--kind", kind, "--store", str(stores[p]), "--tasks", str(tasks[task_kind])]
         # the agent's search margin serves every protocol but termination, which has its own
-        extra = thresholds["termination" if kind == "termination" else "search", p]
+        extra = [*thresholds["termination" if kind == "termination" else "search", p]]  # a copy: the dict's is shared
         extra += ["--set", f"aic_weights={aic}"] if "aic" in methods else []
         stages.append((f"{kind}-{p}", args + _methods(methods) + ["--out", str(folder), *common, *extra], folder))
     report = ["report", str(evals), "--out", str(out / "report"), "--world-stats", str(stats)]
