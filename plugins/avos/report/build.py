@@ -24,9 +24,10 @@ from avos.policy import parse_method
 from avos.report.ablation import ablation_tables
 from avos.report.episodes import EpisodeChoice, choose_episode, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
+from avos.report.outcomes import outcomes_table
 from avos.report.seeds import seed_cells, seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
-from avos.report.verdict import verdicts
+from avos.report.verdict import EpisodeData, verdicts
 
 INTRO = (
     "Each number comes from the evaluation named in the inputs table, on the store it ran on: numbers from a "
@@ -188,16 +189,19 @@ def world_blocks(pictures: Sequence[Path], out: Path) -> list[Block]:
 
 def report_blocks(outputs, out: Path, episodes, on_progress, world: Sequence[Path] = ()) -> list[Block]:
     """The page, top to bottom: the verdict, the inputs, the tables, the figures, the episodes, the world."""
-    tables = all_tables(outputs)
+    tables, data = all_tables(outputs), EpisodeData()  # one reader: every CSV is read once for the whole page
     blocks = [Block("h1", "avos report")]
-    found = verdicts(tables)
+    found = verdicts(tables, data)
     if found:
         blocks += [Block("h2", "Verdict"), Block("p", VERDICT_INTRO), Block("verdict", found)]
     blocks += [Block("p", INTRO), Block("table", inputs_table(outputs))]
     if tables:
         blocks.append(Block("h2", "Tables"))
         blocks += [Block("table", t) for t in tables]
-        cells = seed_cells(tables)
+        outcomes = outcomes_table(outputs, data)
+        if outcomes is not None:
+            blocks.append(Block("table", outcomes))
+        cells = seed_cells(tables, data)
         seeds = seeds_table(cells)
         if seeds is not None:
             blocks.append(Block("table", seeds))

@@ -10,7 +10,6 @@ writes the report's opening lines.
 
 from __future__ import annotations
 
-import csv
 import html
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -262,58 +261,6 @@ def table_two(outputs: Sequence[EvalOutput]) -> list[Table]:
     return tables
 
 
-def _episode_rows(sources: Sequence[EvalOutput], cache: dict) -> dict[tuple[str, str], list[dict]]:
-    """The episodes.csv rows of ``sources`` by (method, scenario), each file read once (``cache``: path → rows)."""
-    grouped: dict[tuple[str, str], list[dict]] = {}
-    for source in sources:
-        if source.csv is None:
-            continue
-        if source.csv not in cache:
-            with open(source.csv, newline="", encoding="utf-8") as fh:
-                cache[source.csv] = list(csv.DictReader(fh))
-        for r in cache[source.csv]:
-            grouped.setdefault((r.get("method", ""), r.get("scenario", "")), []).append(r)
-    return grouped
-
-
-def outcome_cells(rows: Sequence[dict]) -> list[Cell]:
-    """The shares of search episodes that found the target (a correct declaration), declared on something else,
-    or used up their actions without declaring."""
-    if not rows:
-        return [Cell("–")] * 3
-    found = sum(r["success"] == "True" for r in rows)
-    wrong = sum(r.get("declared") == "True" and r["success"] != "True" for r in rows)
-    return [Cell(fmt_rate(n / len(rows))) for n in (found, wrong, len(rows) - found - wrong)]
-
-
-def outcomes_table(outputs: Sequence[EvalOutput]) -> Table | None:
-    """How the search episodes end, per scenario and method (from the episodes CSVs): found, declared wrongly,
-    or out of actions; the three shares add up to 1. Where the agent loses, this tells a wrong declaration from a
-    search that did not reach the target."""
-    search = [r for r in results_of(outputs, "search") if any(o.csv is not None for o in r.sources)]
-    if not search:
-        return None
-    cache: dict = {}
-    episodes = [_episode_rows(r.sources, cache) for r in search]
-    rows = []
-    for scenario in _scenarios(search):
-        for k, (label, picks) in enumerate(_rows(search)):
-            cells = [Cell(scenario_label(scenario) if k == 0 else ""), Cell(label)]
-            for r, grouped in zip(search, episodes, strict=True):
-                cells += outcome_cells(grouped.get((picks.get(r.proposals, ""), scenario), []))
-            rows.append(cells)
-    return Table(
-        key="outcomes",
-        title="How the search episodes end: the share that found the target, declared wrongly, or ran out of actions.",
-        columns=["Scenario", "Method"] + ["Found", "Declared wrongly", "Out of actions"] * len(search),
-        rows=rows,
-        lead=2,
-        groups=[(proposal_label(r.proposals), 3) for r in search],
-        sources=_sources(search),
-        name="Search outcomes",
-    )
-
-
 # -- Table III: exploration ----------------------------------------------------------------------------
 def table_three(outputs: Sequence[EvalOutput]) -> Table | None:
     """Table III: exploration success within the budget per difficulty (and over all), per proposal type."""
@@ -433,8 +380,7 @@ def approaching_table(outputs: Sequence[EvalOutput]) -> Table | None:
 
 def all_tables(outputs: Sequence[EvalOutput]) -> list[Table]:
     """Every table the outputs can fill, in the paper's order."""
-    tables = [table_one(outputs), *table_two(outputs), outcomes_table(outputs), table_three(outputs),
-              approaching_table(outputs)]  # fmt: skip
+    tables = [table_one(outputs), *table_two(outputs), table_three(outputs), approaching_table(outputs)]
     return [t for t in [*tables, table_four(outputs)] if t is not None]
 
 

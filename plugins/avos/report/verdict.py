@@ -191,7 +191,8 @@ def table_verdict(table: Table, data: EpisodeData) -> tuple[str, str, list[str]]
     return table.name or table.title, summary, [describe(d) for d in differences]
 
 
-def verdicts(tables: Sequence[Table]) -> list[tuple[str, str, list[str]]]:
-    """The verdict of every table that compares the agent with a baseline, in the tables' order."""
-    data = EpisodeData()
+def verdicts(tables: Sequence[Table], data: EpisodeData | None = None) -> list[tuple[str, str, list[str]]]:
+    """The verdict of every table that compares the agent with a baseline, in the tables' order (``data``: the
+    report's CSV reader, shared so that each file is read once)."""
+    data = data or EpisodeData()
     return [v for t in tables if (v := table_verdict(t, data)) is not None]
