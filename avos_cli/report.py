@@ -18,6 +18,9 @@ def report_command(
     world_stats: Path = typer.Option(
         None, "--world-stats", help="Output folder of `avos world-stats`: its contact sheet and maps end the report."
     ),
+    unpaired: bool = typer.Option(
+        False, "--unpaired", help="Compare methods that ran different tasks with Newcombe's unpaired interval."
+    ),
 ) -> None:
     """Write the report: Markdown and one self-contained HTML page."""
     console.print(f"Report of {len(runs)} input folder(s) into [bold]{out}[/]")
@@ -27,7 +30,7 @@ def report_command(
         def update(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total, status="methods replayed")
 
-        page = build_report(runs, out, None if episodes else False, update, world_stats)
+        page = build_report(runs, out, None if episodes else False, update, world_stats, unpaired)
     console.print(f"Wrote {out / 'report.md'} and [bold]{page}[/]")
 
 

@@ -19,9 +19,8 @@ from avos.fileio import write_json_atomic
 from avos.report.build import build_report
 from avos.report.episodes import choose_episode, replay
 from avos.report.inputs import find_outputs
-from avos.report.seeds import seeds_bootstrap
+from avos.report.intervals import newcombe_interval, paired_bootstrap
 from avos.report.tables import fmt_rate
-from avos.report.verdict import newcombe_interval, paired_bootstrap
 from PIL import Image
 from typer.testing import CliRunner
 
@@ -33,11 +32,13 @@ OURS_RPN = "ours:runs/ss"  # one agent per proposal type, as in the paper: one r
 
 
 def search_rows(successes: dict[tuple[str, str, str], list[int | None]]) -> list[dict]:
-    """Episodes of (method, scenario, difficulty): one per entry, its steps on success, None on failure."""
-    rows = []
+    """Episodes of (method, scenario, difficulty): one per entry, its steps on success, None on failure; entry k
+    of a (scenario, difficulty) is the same task for every method."""
+    rows, groups = [], {}
     for (method, scenario, difficulty), outcomes in successes.items():
+        first = groups.setdefault((scenario, difficulty), 100 * len(groups))
         for k, steps in enumerate(outcomes):
-            rows.append({"task": k, "repeat": 0, "method": method, "scenario": scenario, "difficulty": difficulty,
+            rows.append({"task": first + k, "repeat": 0, "method": method, "scenario": scenario, "difficulty": difficulty,
                          "success": steps is not None, "steps": steps or 125, "shortest": 5})  # fmt: skip
     return rows
 
@@ -81,18 +82,18 @@ def outputs(tmp_path_factory):
         rows = search_rows(outcomes)
         methods = list(dict.fromkeys(m for m, _, _ in outcomes))
         folders.append(write_output(root / name, "search", proposals, rows, summarize_search(rows, methods)))
-    explore = [{"method": m, "difficulty": d, "first_in_view": f}
+    explore = [{"task": k, "method": m, "difficulty": d, "first_in_view": f}
                for m, firsts in ((OURS, [0, 3, 30, -1]), ("rotating", [0, 2, -1, -1]))
-               for d, f in zip(["simple", "simple", "hard", "hard"], firsts, strict=True)]  # fmt: skip
+               for k, (d, f) in enumerate(zip(["simple", "simple", "hard", "hard"], firsts, strict=True))]  # fmt: skip
     folders.append(write_output(root / "explore", "exploration", "gt", explore,
                                 summarize_exploration(explore, [OURS, "rotating"], 125)))  # fmt: skip
-    approach = [{"method": m, "success": s, **dict(zip(CONFIDENCE_COLUMNS, [c0 + 0.03 * t for t in range(11)],
-                                                       strict=True))}
-                for m, s, c0 in ((OURS, True, 0.2), (OURS, False, 0.1), ("aic", False, 0.3))]  # fmt: skip
+    approach = [{"task": k, "method": m, "success": s,
+                 **dict(zip(CONFIDENCE_COLUMNS, [c0 + 0.03 * t for t in range(11)], strict=True))}
+                for k, (m, s, c0) in enumerate(((OURS, True, 0.2), (OURS, False, 0.1), ("aic", False, 0.3)))]  # fmt: skip
     folders.append(write_output(root / "approach", "approaching", "gt", approach,
                                 summarize_approaching(approach, [OURS, "aic"])))  # fmt: skip
     for proposals, ours in (("gt", OURS), ("selective-search", OURS_RPN)):
-        term = [{"method": m, "swapped": k % 2 == 1, "success": s}
+        term = [{"task": k, "method": m, "swapped": k % 2 == 1, "success": s}
                 for m, wins in ((ours, [1, 1, 1, 0]), ("certainty-threshold", [1, 0, 1, 0]))
                 for k, s in enumerate(map(bool, wins))]  # fmt: skip
         folders.append(write_output(root / f"term-{proposals}", "termination", proposals, term,
@@ -226,7 +227,8 @@ def test_episodes_replay_the_csv_and_animate(tmp_path):
 
 
 def test_several_runs_of_the_agent_get_a_row_each(tmp_path):
-    rows = [{"method": m, "swapped": False, "success": True} for m in ("ours:runs/a", "ours:runs/b", "random")]
+    rows = [{"task": 0, "method": m, "swapped": False, "success": True}
+            for m in ("ours:runs/a", "ours:runs/b", "random")]  # fmt: skip
     summary = summarize_termination(rows, ["ours:runs/a", "ours:runs/b", "random"])
     folder = write_output(tmp_path / "term", "termination", "gt", rows, summary)
     build_report([folder], tmp_path / "r", episodes=False)

@@ -27,6 +27,7 @@ class RunValidation:
     kept_seed: int
     validation_tasks: int
     validation_seed: int
+    store: str | None = None  # the feature store it trained and validated on (run.json; None: not recorded)
 
     @property
     def mean(self) -> float:
@@ -34,7 +35,7 @@ class RunValidation:
 
 
 def run_validation(run: Path) -> RunValidation:
-    """Read a finished run's validation results from its ``summary.json`` and ``config.yaml``."""
+    """Read a finished run's validation results from its ``summary.json``, ``config.yaml`` and ``run.json``."""
     from avos.training import TrainConfig
 
     run = Path(run)
@@ -44,7 +45,9 @@ def run_validation(run: Path) -> RunValidation:
     summary = json.loads(path.read_text())
     cfg = load_config(TrainConfig, run / "config.yaml")
     seeds = {int(r["seed"]): float(r["training_task_success"]) for r in summary["seeds"]}
-    return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed)
+    recorded = run / "run.json"
+    store = json.loads(recorded.read_text()).get("store") if recorded.is_file() else None
+    return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed, store)
 
 
 def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]]:
@@ -53,12 +56,16 @@ def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]
     Raises
     ------
     AvosError
-        When the runs validated on different task sets (another ``train.validation_tasks`` or ``train.seed``):
-        their scores would not be comparable.
+        When the runs trained on different feature stores, or validated on different task sets (another
+        ``train.validation_tasks`` or ``train.seed``): their scores would not be comparable.
     """
     if not runs:
         raise AvosError("no runs to choose from; give run folders written by `avos train`.")
     results = [run_validation(r) for r in runs]
+    stores = {r.store for r in results}
+    if len(stores) > 1:
+        listed = ", ".join(f"{r.run} ({r.store or 'no store recorded in run.json'})" for r in results)
+        raise AvosError(f"the runs trained on different feature stores ({listed}); choose among runs of one store.")
     sets = {(r.validation_tasks, r.validation_seed) for r in results}
     if len(sets) > 1:
         listed = ", ".join(f"{r.run} ({r.validation_tasks} tasks, train.seed {r.validation_seed})" for r in results)

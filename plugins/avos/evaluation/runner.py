@@ -279,6 +279,19 @@ def run_episodes(run: EpisodeRun) -> list[dict]:
     return rows
 
 
+INT_COLUMNS = ("task", "repeat", "steps", "first_in_view", "shortest", "oracle_steps")
+BOOL_COLUMNS = ("declared", "success", "swapped")
+FLOAT_COLUMNS = ("reward", "confidence_end", *CONFIDENCE_COLUMNS)
+
+
+def read_csv(path: Path) -> list[dict]:
+    """The records :func:`write_csv` wrote to ``path``, typed again (the other columns stay text)."""
+    types = {**dict.fromkeys(INT_COLUMNS, int), **dict.fromkeys(FLOAT_COLUMNS, float)}
+    types.update(dict.fromkeys(BOOL_COLUMNS, lambda text: text == "True"))
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [{k: types[k](v) if k in types else v for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
 def write_csv(path: Path, rows: Sequence[dict]) -> None:
     """Write records as a CSV with a header (floats rounded to 6 digits, so files compare exactly)."""
     out = io.StringIO()

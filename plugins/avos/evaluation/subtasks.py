@@ -27,7 +27,7 @@ from avos.drawing.plots import plot_approaching, plot_exploration
 from avos.env import NUM_ACTIONS, SearchEnv, SearchTables, Task
 from avos.env.play import play_guided
 from avos.evaluation.methods import factory_settings, make_method
-from avos.evaluation.metrics import ConfidenceCurve, Rate
+from avos.evaluation.metrics import INTERVALS, ConfidenceCurve, Rate
 from avos.evaluation.names import method_label
 from avos.evaluation.runner import (
     CONFIDENCE_COLUMNS,
@@ -45,8 +45,8 @@ APPROACH_BELOW = 0.5  # Fig. 5 averages the tasks whose initial confidence is be
 
 
 def rate(rows: Sequence[dict], key: str = "success") -> dict:
-    """Share of ``rows`` whose ``key`` is true, with its Wilson 95% interval (a :class:`Rate`'s JSON)."""
-    return Rate.of(sum(bool(r[key]) for r in rows), len(rows)).to_json()
+    """Share of ``rows`` whose ``key`` is true, with its 95% Wilson interval over tasks (a :class:`Rate`'s JSON)."""
+    return Rate.of_episodes([bool(r[key]) for r in rows], [r["task"] for r in rows]).to_json()
 
 
 # -- exploration ---------------------------------------------------------------------------------------
@@ -68,7 +68,7 @@ def summarize_exploration(rows: Sequence[dict], methods: Sequence[str], budget: 
         out[method] = {}
         for name, members in groups.items():
             curve = exploration_curve(members, budget)
-            within = [{"success": 0 <= r["first_in_view"] <= budget} for r in members]
+            within = [{"success": 0 <= r["first_in_view"] <= budget, "task": r["task"]} for r in members]
             out[method][name] = {**rate(within), "curve": [round(float(x), 6) for x in curve]}
     return out
 
@@ -295,7 +295,7 @@ def evaluate_subtask(
         protocol.plot(results, out / protocol.figure)
     summary = EvaluationSummary(
         kind, str(tables.path), tables.info.get("proposals"), seed, run.budget, repeats_random, len(tasks),
-        baselines_config=factory_settings(factory), scenario=scenario, methods=results,
+        baselines_config=factory_settings(factory), scenario=scenario, intervals=INTERVALS, methods=results,
     )  # fmt: skip
     summary.write(out / "summary.json")
     return summary

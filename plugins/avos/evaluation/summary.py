@@ -40,7 +40,8 @@ class EvaluationSummary:
     scenario
         The split the subtasks ran on (None: all tasks; search evaluations report every scenario).
     intervals
-        How each interval is computed (search).
+        How each interval is computed (:data:`avos.evaluation.metrics.INTERVALS`; a report recomputes the results
+        of a summary whose ``intervals`` differ from it from its episodes.csv).
     """
 
     protocol: str

@@ -3,7 +3,8 @@
 Where two or more runs were evaluated with their seeds (``ours:RUN/seed_*``) on the same proposal type, each run
 gets a row: the settings in which its ``config.yaml`` differs from the other runs', its validation success (the
 mean over seeds that ``avos choose`` ranks by, and each seed's), and for every cell of Tables I, III and IV (Table
-II splits Table I by difficulty) the mean over seeds with its 95% bootstrap interval. Validation comes from the
+II splits Table I by difficulty) the mean over seeds with its 95% interval (Student-t over seeds,
+:func:`~avos.report.intervals.seeds_interval`). Validation comes from the
 training scans only; the test columns show what a choice made there gives.
 """
 
@@ -86,8 +87,8 @@ def ablation_tables(cells: Sequence[SeedCell]) -> list[Table]:
         tables.append(Table(
             key=f"ablation-{proposals}",
             title=f"Ablation, {proposal_label(proposals)}: each run over its seeds. Validation (training scans): the "
-                  "mean over seeds, then each seed; test cells: the mean over seeds with its 95% bootstrap interval "
-                  "over seeds and tasks.",
+                  "mean over seeds, then each seed; test cells: the mean over seeds with its 95% interval "
+                  "(Student-t over seeds, seeds and tasks both treated as samples).",
             columns=["Run", "Settings that differ", "Validation success", *names],
             rows=bold_columns(rows, start=2),
             lead=2,

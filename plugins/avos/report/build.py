@@ -24,22 +24,30 @@ from avos.policy import parse_method
 from avos.report.ablation import ablation_tables
 from avos.report.episodes import EpisodeChoice, choose_episode, replay, write_episode_files
 from avos.report.inputs import EvalOutput, find_outputs, proposal_label, results_of, scenario_label
+from avos.report.intervals import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
 from avos.report.outcomes import outcomes_table
 from avos.report.seeds import seed_cells, seeds_table
 from avos.report.tables import Cell, Table, all_tables, to_html, to_markdown
-from avos.report.verdict import EpisodeData, verdicts
+from avos.report.verdict import verdicts
 
 INTRO = (
     "Each number comes from the evaluation named in the inputs table, on the store it ran on: numbers from a "
-    "synthetic world are not results on the real AVD. ± is half the width of the 95% Wilson interval of a "
-    "success rate; a mean length is followed by its 95% interval (Student-t, clipped at one action); the tables "
-    "link to the per-episode CSVs behind them."
+    "synthetic world are not results on the real AVD. Every interval is a 95% one that counts tasks, not episodes "
+    "(a random method plays each task several times, and its repeats of one task are not independent): ± is half "
+    "the width of the Wilson interval of a success rate at its effective number of episodes (n = tasks where a "
+    "task's repeats agree); a mean length is followed by its Student-t interval over tasks (cluster-robust, clipped "
+    "at one action). The mean over seeds has a Student-t interval over seeds, seeds and tasks both treated as "
+    "samples. The tables link to the per-episode CSVs behind them."
 )
 
 
 VERDICT_INTRO = (
     "For each table, the agent's success rate minus each baseline's in each cell (the best baseline first), with its "
-    "95% interval; the agent is better (worse) where the whole interval lies above (below) zero."
+    "95% interval paired on the tasks both ran: for the kept agent a percentile bootstrap over tasks "
+    f"({BOOTSTRAP_RESAMPLES:,} resamples, seed {BOOTSTRAP_SEED}), for its mean over seeds a Student-t over seeds × "
+    "the same tasks; the agent is better (worse) where the whole interval lies above (below) zero. The probability "
+    "of improvement is the chance that the agent does better on a task drawn at random, ties counting half (for "
+    "success it is (1 + the difference) / 2)."
 )
 
 EPISODES_INTRO = (
@@ -187,21 +195,23 @@ def world_blocks(pictures: Sequence[Path], out: Path) -> list[Block]:
     ]  # fmt: skip
 
 
-def report_blocks(outputs, out: Path, episodes, on_progress, world: Sequence[Path] = ()) -> list[Block]:
+def report_blocks(
+    outputs, out: Path, episodes, on_progress, world: Sequence[Path] = (), unpaired: bool = False
+) -> list[Block]:
     """The page, top to bottom: the verdict, the inputs, the tables, the figures, the episodes, the world."""
-    tables, data = all_tables(outputs), EpisodeData()  # one reader: every CSV is read once for the whole page
+    tables = all_tables(outputs)
     blocks = [Block("h1", "avos report")]
-    found = verdicts(tables, data)
+    found = verdicts(tables, unpaired)
     if found:
         blocks += [Block("h2", "Verdict"), Block("p", VERDICT_INTRO), Block("verdict", found)]
     blocks += [Block("p", INTRO), Block("table", inputs_table(outputs))]
     if tables:
         blocks.append(Block("h2", "Tables"))
         blocks += [Block("table", t) for t in tables]
-        outcomes = outcomes_table(outputs, data)
+        outcomes = outcomes_table(outputs)
         if outcomes is not None:
             blocks.append(Block("table", outcomes))
-        cells = seed_cells(tables, data)
+        cells = seed_cells(tables)
         seeds = seeds_table(cells)
         if seeds is not None:
             blocks.append(Block("table", seeds))
@@ -317,6 +327,7 @@ def build_report(
     episodes: EpisodeChoice | bool | None = None,
     on_progress: Callable[[int, int], None] | None = None,
     world_stats: Path | None = None,
+    unpaired: bool = False,
 ) -> Path:
     """Write the report of the evaluations in ``inputs`` to ``out``; returns the HTML page's path.
 
@@ -335,13 +346,16 @@ def build_report(
     world_stats
         An ``avos world-stats`` output folder: its contact sheet and maps end the report (None: no world
         section).
+    unpaired
+        Compare two methods of a cell that did not run the same tasks with Newcombe's unpaired interval (said in
+        the verdict's line) instead of refusing them.
     """
     outputs = find_outputs(inputs)
     world = world_pictures(world_stats)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     links = copy_csvs(outputs, out)
-    blocks = report_blocks(outputs, out, episodes, on_progress, world)
+    blocks = report_blocks(outputs, out, episodes, on_progress, world, unpaired)
     write_text_atomic(out / "report.md", render_markdown(blocks, out, links))
     page = out / "report.html"
     write_text_atomic(page, render_html(blocks, links))

@@ -4,30 +4,42 @@ Each folder holds a ``summary.json`` whose ``protocol`` (search, exploration, ap
 ``proposals`` (gt, selective-search, file) say which table or figure it feeds, and the ``episodes.csv`` behind
 its numbers. A folder without a summary.json of its own is searched for them in its subfolders, so the parent of
 several evaluations can be given at once.
+
+A summary written with other intervals than today's (:data:`~avos.evaluation.metrics.INTERVALS`: before they
+counted tasks, not repeats) has its results computed again from its episodes.csv, so every report prints today's
+intervals. Evaluations of one protocol and proposal type fill one table only when they share their task list,
+budget and seed.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from avos import AvosError
+from avos.evaluation.metrics import INTERVALS
+from avos.evaluation.runner import read_csv
+from avos.evaluation.search import summarize_search
+from avos.evaluation.subtasks import SUBTASKS
 from avos.evaluation.summary import EvaluationSummary, is_evaluation
 
 # paper order: RPN columns first, ground truth last
 PROPOSAL_LABELS = {"selective-search": "RPN (selective search)", "file": "Proposals file", "gt": "Ground truth"}
 SCENARIO_LABELS = {"test_arrangement": "New object arrangement", "test_apartment": "New apartment"}
 DIFFICULTY_ORDER = ("simple", "medium", "hard")
+TASK_COLUMNS = ("task", "scan", "object", "start")  # what names a task in an episodes.csv
 
 
 @dataclass(frozen=True)
 class EvalOutput:
-    """One evaluation's output folder: its summary and the CSV behind it (None when missing)."""
+    """One evaluation's output folder: its summary and the episodes of the CSV behind it (None when missing)."""
 
     folder: Path
     summary: EvaluationSummary
+    rows: list[dict] | None = field(default=None, compare=False, repr=False)
 
     @property
     def protocol(self) -> str:
@@ -46,10 +58,32 @@ class EvalOutput:
         path = self.folder / "episodes.csv"
         return path if path.is_file() else None
 
+    @property
+    def task_list(self) -> tuple:
+        """The tasks it ran, (index, scan, object, start) each, from its CSV; without one, (count, scenario)."""
+        if self.rows is None:
+            return self.summary.tasks, self.summary.scenario
+        return tuple(sorted({tuple(str(r.get(c)) for c in TASK_COLUMNS) for r in self.rows}))
+
+
+def summarize(protocol: str, rows: Sequence[dict], methods: Sequence[str], budget: int) -> dict:
+    """The per-method results that ``protocol``'s evaluation writes into its summary, from its episodes."""
+    if protocol == "search":
+        return summarize_search(rows, methods)
+    return SUBTASKS[protocol].summarize(rows, methods, budget)
+
 
 def read_output(path: Path) -> EvalOutput:
-    """The evaluation whose summary is ``path``; a file that is not one is an error naming the key."""
-    return EvalOutput(path.parent, EvaluationSummary.read(path))
+    """The evaluation whose summary is ``path``, with its episodes; a file that is not one is an error naming the
+    key. Results whose intervals are not today's are computed again from the episodes (when their CSV names the
+    tasks)."""
+    summary = EvaluationSummary.read(path)
+    csv = path.parent / "episodes.csv"
+    rows = read_csv(csv) if csv.is_file() else None
+    if rows and "task" in rows[0] and summary.intervals != INTERVALS:
+        methods = summarize(summary.protocol, rows, list(summary.methods), summary.budget)
+        summary = dataclasses.replace(summary, intervals=INTERVALS, methods=methods)
+    return EvalOutput(path.parent, summary, rows)
 
 
 def _is_evaluation(path: Path) -> bool:
@@ -98,7 +132,42 @@ def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
                     f"also in {seen[key] / 'summary.json'}; give only one of the two folders."
                 )
             seen[key] = o.folder
+    check_mergeable(outputs)
     return outputs
+
+
+def _difference(a: EvalOutput, b: EvalOutput) -> list[str]:
+    """What differs between two evaluations' task lists, budgets and seeds, in words."""
+    out = []
+    if a.task_list != b.task_list:
+        na, nb = a.summary.tasks, b.summary.tasks
+        out.append(f"task list ({na} vs {nb} tasks)" if na != nb else f"task list (other tasks, {na} each)")
+    for what in ("budget", "seed"):
+        x, y = getattr(a.summary, what), getattr(b.summary, what)
+        if x != y:
+            out.append(f"{what} ({x} vs {y})")
+    return out
+
+
+def check_mergeable(outputs: Sequence[EvalOutput]) -> None:
+    """Refuse evaluations of one protocol and proposal type that differ in task list, budget or seed: one table
+    would compare (and bold) methods that did not play the same episodes.
+
+    Raises
+    ------
+    AvosError
+        Naming the two folders and what differs.
+    """
+    first: dict[tuple[str, str], EvalOutput] = {}
+    for o in outputs:
+        lead = first.setdefault((o.protocol, o.proposals), o)
+        differs = _difference(lead, o)
+        if differs:
+            raise AvosError(
+                f"{lead.folder} and {o.folder}: two {o.protocol} evaluations with {o.proposals} proposals whose "
+                f"{', '.join(differs)} differ; report them apart, or evaluate every method on one task list with "
+                "one budget and seed."
+            )
 
 
 @dataclass(frozen=True)

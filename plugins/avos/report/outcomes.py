@@ -1,6 +1,6 @@
 """How the search episodes end, per scenario and method: found the target, declared wrongly, or ran out of actions.
 
-Read from the episodes CSVs behind the search tables (through the report's one :class:`EpisodeData`), so it works
+Read from the episodes CSVs behind the search tables (read once, with the inputs), so it works
 on any evaluation, old ones included. Where the agent loses, it tells a wrong declaration from a search that did not
 reach the target.
 """
@@ -11,14 +11,13 @@ from collections.abc import Sequence
 
 from avos.report.inputs import EvalOutput, proposal_label, results_of, scenario_label
 from avos.report.tables import Cell, Table, _rows, _scenarios, _sources, fmt_rate
-from avos.report.verdict import EpisodeData
 
 
-def _by_method_and_scenario(sources: Sequence[EvalOutput], data: EpisodeData) -> dict[tuple[str, str], list[dict]]:
+def _by_method_and_scenario(sources: Sequence[EvalOutput]) -> dict[tuple[str, str], list[dict]]:
     """The episodes.csv rows of ``sources`` grouped by (method, scenario)."""
     grouped: dict[tuple[str, str], list[dict]] = {}
     for source in sources:
-        for r in data.rows(source.csv) if source.csv is not None else []:
+        for r in source.rows or []:
             grouped.setdefault((r.get("method", ""), r.get("scenario", "")), []).append(r)
     return grouped
 
@@ -28,17 +27,17 @@ def outcome_cells(rows: Sequence[dict]) -> list[Cell]:
     or used up their actions without declaring."""
     if not rows:
         return [Cell("–")] * 3
-    found = sum(r["success"] == "True" for r in rows)
-    wrong = sum(r.get("declared") == "True" and r["success"] != "True" for r in rows)
+    found = sum(r["success"] for r in rows)
+    wrong = sum(r.get("declared", False) and not r["success"] for r in rows)
     return [Cell(fmt_rate(n / len(rows))) for n in (found, wrong, len(rows) - found - wrong)]
 
 
-def outcomes_table(outputs: Sequence[EvalOutput], data: EpisodeData) -> Table | None:
+def outcomes_table(outputs: Sequence[EvalOutput]) -> Table | None:
     """The outcomes table (the three shares add up to 1 in each cell group); None without search CSVs."""
-    search = [r for r in results_of(outputs, "search") if any(o.csv is not None for o in r.sources)]
+    search = [r for r in results_of(outputs, "search") if any(o.rows is not None for o in r.sources)]
     if not search:
         return None
-    episodes = [_by_method_and_scenario(r.sources, data) for r in search]
+    episodes = [_by_method_and_scenario(r.sources) for r in search]
     rows = []
     for scenario in _scenarios(search):
         for k, (label, picks) in enumerate(_rows(search)):

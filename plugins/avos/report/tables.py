@@ -1,8 +1,9 @@
 """Tables I–IV of the paper (and the numbers of Fig. 5) from evaluation summaries, as Markdown and HTML.
 
-Rates are printed as in the paper (``.609``) with ``± h``, half the width of the 95% Wilson interval the evaluation
-wrote; mean lengths with one decimal and their 95% interval itself (``21.2 (18.0–24.4)``: Student-t, clipped at one
-action, so it can be lopsided and never reaches below the shortest possible episode). The best success rate of
+Rates are printed as in the paper (``.609``) with ``± h``, half the width of the 95% Wilson interval over tasks
+(:mod:`avos.evaluation.metrics`); mean lengths with one decimal and their 95% interval itself (``21.2 (18.0–24.4)``:
+Student-t over tasks, clipped at one action, so it can be lopsided and never reaches below the shortest possible
+episode). The best success rate of
 each column (of each scenario block in Table I; of each row in Table IV, whose columns are the methods) is bold, ties
 included. Each such group of rates is also kept as a :class:`Contest`, from which :mod:`avos.report.verdict`
 writes the report's opening lines.
