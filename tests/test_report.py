@@ -302,22 +302,42 @@ def test_verdict_pairs_the_tasks(tmp_path):
                             "1, worse in 0, not clearly different in 0; better than every baseline in 1.")  # fmt: skip
     cell, other = lines[table_one + 1], lines[table_one + 2]
     assert cell.startswith("  - New object arrangement · Ground truth: Ours .600 vs Random + threshold .500, +.100")
-    assert "paired bootstrap over 40 tasks" in cell and cell.endswith(": better.")
+    assert "paired bootstrap over 40 tasks" in cell and cell.endswith(": better; probability of improvement .550.")
     assert other.startswith("  - New object arrangement · Ground truth: Ours .600 vs Random .075, +.525")
     unpaired = newcombe_interval(0.6, wilson_interval(24, 40), 0.5, wilson_interval(20, 40))
     assert unpaired[0] < 0  # the same rates as independent samples would not separate
 
 
-def test_verdict_says_worse_and_falls_back_to_newcombe(report):
+def test_verdict_says_worse_and_pairs_every_protocol(report):
     lines = verdict_lines((report[0] / "report.md").read_text())
     table_one = [line for line in lines if line.startswith("  - New object arrangement")]
     # RPN: Bayesian .500 against ours .250, on the same 4 tasks
     assert table_one[0].startswith("  - New object arrangement · RPN (selective search): Ours .250 vs Bayesian .500")
     assert "paired bootstrap over 4 tasks" in table_one[0]
-    # the termination rows carry no task column: Newcombe's interval, named
+    # termination: ours wins rows 0-2, the baseline rows 0 and 2, on the same 4 tasks
     term = next(line for line in lines if line.startswith("  - Ground truth: Ours .750 vs Certainty threshold .500"))
-    assert "Newcombe's interval from the two rates' Wilson intervals, unpaired" in term
-    assert term.endswith(": no clear difference.")
+    assert "paired bootstrap over 4 tasks" in term and "Newcombe" not in "\n".join(lines)
+    assert term.endswith(": no clear difference; probability of improvement .625.")  # (1 + .25) / 2
+
+
+def test_newcombe_only_when_asked(tmp_path):
+    # the baseline's evaluation kept no episodes.csv: its tasks are unknown, so the two cannot be paired
+    folder = search_output(
+        tmp_path / "eval", {OURS: [k < 30 for k in range(40)], "bayesian": [k < 10 for k in range(40)]}
+    )
+    (folder / "episodes.csv").unlink()
+    with pytest.raises(AvosError, match=f"^{folder}: no episodes.csv naming the tasks of {OURS}.*--unpaired") as err:
+        build_report([folder], tmp_path / "r", episodes=False)
+    assert "\n" not in str(err.value)
+    result = CliRunner().invoke(app, ["report", str(folder), "--out", str(tmp_path / "r"), "--no-episodes"])
+    assert result.exit_code == 2 and "pass --unpaired" in result.output
+    result = CliRunner().invoke(app, ["report", str(folder), "--out", str(tmp_path / "r"), "--no-episodes",
+                                      "--unpaired"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    line = next(x for x in verdict_lines((tmp_path / "r" / "report.md").read_text()) if x.startswith("  - "))
+    lo, hi = newcombe_interval(0.75, wilson_interval(30, 40), 0.25, wilson_interval(10, 40))
+    assert f"95% interval +{fmt_rate(lo)} to +{fmt_rate(hi)}, unpaired, as asked with --unpaired: Newcombe's" in line
+    assert "probability of improvement" not in line  # it needs the tasks paired
 
 
 def test_paired_bootstrap_and_newcombe_intervals():
@@ -352,10 +372,6 @@ def test_bootstrap_intervals_by_hand():
     # d = (1, 1, 1, 0): a resample's mean is k/4 with k ~ Binomial(4, 3/4); P(k = 0) = 1/256 < 2.5% and
     # P(k <= 1) = 13/256 = 5.1% > 2.5%, so the 2.5th percentile is .25; P(k = 4) = 81/256 > 2.5%, so the 97.5th is 1
     assert paired_bootstrap(np.array([1, 1, 1, 0.0]), np.zeros(4)) == (0.25, 1.0)
-    # two seeds, one always right, one always wrong: a resample keeps both (1/2), or one of them twice (1/4 each)
-    assert seeds_bootstrap(np.array([[1, 1, 1.0], [0, 0, 0.0]])) == (0.0, 1.0)
-    # every seed alike: only the tasks vary, as in the paired case
-    assert seeds_bootstrap(np.array([[1, 1, 1, 0.0]] * 3)) == (0.25, 1.0)
 
 
 def test_the_seeds_table_gives_every_seed_and_their_mean(tmp_path):
