@@ -38,8 +38,9 @@ def search_rows(successes: dict[tuple[str, str, str], list[int | None]]) -> list
     for (method, scenario, difficulty), outcomes in successes.items():
         first = groups.setdefault((scenario, difficulty), 100 * len(groups))
         for k, steps in enumerate(outcomes):
-            rows.append({"task": first + k, "repeat": 0, "method": method, "scenario": scenario, "difficulty": difficulty,
-                         "success": steps is not None, "steps": steps or 125, "shortest": 5})  # fmt: skip
+            rows.append({"task": first + k, "repeat": 0, "method": method, "scenario": scenario,
+                         "difficulty": difficulty, "success": steps is not None, "steps": steps or 125,
+                         "shortest": 5})  # fmt: skip
     return rows
 
 
@@ -89,7 +90,8 @@ def outputs(tmp_path_factory):
                                 summarize_exploration(explore, [OURS, "rotating"], 125)))  # fmt: skip
     approach = [{"task": k, "method": m, "success": s,
                  **dict(zip(CONFIDENCE_COLUMNS, [c0 + 0.03 * t for t in range(11)], strict=True))}
-                for k, (m, s, c0) in enumerate(((OURS, True, 0.2), (OURS, False, 0.1), ("aic", False, 0.3)))]  # fmt: skip
+                for k, (m, s, c0) in enumerate(((OURS, True, 0.2), (OURS, False, 0.1),
+                                                ("aic", False, 0.3)))]  # fmt: skip
     folders.append(write_output(root / "approach", "approaching", "gt", approach,
                                 summarize_approaching(approach, [OURS, "aic"])))  # fmt: skip
     for proposals, ours in (("gt", OURS), ("selective-search", OURS_RPN)):
