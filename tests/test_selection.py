@@ -57,3 +57,25 @@ def test_runs_validated_on_other_tasks_are_not_compared(store, tmp_path):  # noq
         choose_run([tmp_path / "a", tmp_path / "b"])
     with pytest.raises(AvosError, match="no summary"):
         choose_run([tmp_path])
+
+
+def finished_run(folder, features: str, success: float):
+    """A finished run folder as `avos choose` reads it: config.yaml, summary.json and run.json."""
+    folder.mkdir()
+    (folder / "config.yaml").write_text(open("configs/ci.yaml").read())
+    (folder / "summary.json").write_text(json.dumps({"kept_seed": 0, "seeds": [{"seed": 0,
+                                                     "training_task_success": success}]}))  # fmt: skip
+    (folder / "run.json").write_text(json.dumps({"seeds": [0], "store": features}))
+    return folder
+
+
+def test_runs_on_other_stores_are_not_compared(tmp_path):
+    a = finished_run(tmp_path / "a", "/stores/gt", 0.4)
+    b = finished_run(tmp_path / "b", "/stores/gt", 0.6)
+    assert choose_run([a, b])[0].run == b
+    c = finished_run(tmp_path / "c", "/stores/ss", 0.9)
+    with pytest.raises(AvosError, match=r"^the runs trained on different feature stores \(.*/stores/ss\)") as err:
+        choose_run([a, c])
+    assert "\n" not in str(err.value)
+    result = CliRunner().invoke(app, ["choose", str(a), str(c)])
+    assert result.exit_code == 2 and "different feature stores" in result.output
