@@ -8,7 +8,6 @@ row; every frame is ``SearchEnv.render()`` (camera image with boxes, top-down ma
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,10 +56,9 @@ class Episode:
 
 
 def _first_repeats(output: EvalOutput) -> list[dict]:
-    if output.csv is None:
+    if output.rows is None:
         raise AvosError(f"{output.folder}: no episodes.csv to choose an episode from; rerun `avos eval`.")
-    with open(output.csv, newline="", encoding="utf-8") as fh:
-        return [r for r in csv.DictReader(fh) if r["repeat"] == "0"]
+    return [r for r in output.rows if r["repeat"] == 0]
 
 
 def _task_key(row: dict) -> tuple:
@@ -93,27 +91,24 @@ def choose_episode(outputs: Sequence[EvalOutput]) -> EpisodeChoice:
         raise AvosError(f"{lead.csv}: no episodes; rerun `avos eval`.")
     first = next((m for m in method_order(lead.methods) if parse_method(m).is_agent), next(iter(lead.methods)))
 
-    def success(r: dict) -> bool:
-        return r["success"] == "True"
-
     candidates = (
-        [r for r in rows if r["method"] == first and success(r) and int(r["first_in_view"]) != 0],
-        [r for r in rows if r["method"] == first and success(r)],
-        [r for r in rows if success(r)],
+        [r for r in rows if r["method"] == first and r["success"] and r["first_in_view"] != 0],
+        [r for r in rows if r["method"] == first and r["success"]],
+        [r for r in rows if r["success"]],
         rows,
     )
-    chosen = sorted(next(c for c in candidates if c), key=lambda r: (int(r["steps"]), int(r["task"])))
+    chosen = sorted(next(c for c in candidates if c), key=lambda r: (r["steps"], r["task"]))
     pick = chosen[(len(chosen) - 1) // 2]  # a typical episode: the median length
     methods = list(lead.methods)
     for o in search:
         if o is lead or o.proposals != lead.proposals or o.summary.store != lead.summary.store:
             continue
-        if o.csv is not None and any(_task_key(r) == _task_key(pick) for r in _first_repeats(o)):
+        if o.rows is not None and any(_task_key(r) == _task_key(pick) for r in _first_repeats(o)):
             methods += [m for m in o.methods if m not in methods]
     return EpisodeChoice(
         store=store,
         task=Task(pick["scan"], pick["object"], pick["start"]),
-        index=int(pick["task"]),
+        index=pick["task"],
         methods=tuple(method_order(methods)),
         seed=lead.summary.seed,
         budget=lead.summary.budget,
