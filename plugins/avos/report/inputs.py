@@ -59,10 +59,10 @@ class EvalOutput:
         return path if path.is_file() else None
 
     @property
-    def task_list(self) -> tuple:
-        """The tasks it ran, (index, scan, object, start) each, from its CSV; without one, (count, scenario)."""
+    def task_list(self) -> tuple | None:
+        """The tasks it ran, (index, scan, object, start) each, from its CSV (None without one)."""
         if self.rows is None:
-            return self.summary.tasks, self.summary.scenario
+            return None
         return tuple(sorted({tuple(str(r.get(c)) for c in TASK_COLUMNS) for r in self.rows}))
 
 
@@ -139,7 +139,11 @@ def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
 def _difference(a: EvalOutput, b: EvalOutput) -> list[str]:
     """What differs between two evaluations' task lists, budgets and seeds, in words."""
     out = []
-    if a.task_list != b.task_list:
+    if a.rows is not None and b.rows is not None:
+        same = a.task_list == b.task_list
+    else:  # only what the summaries say: the number of tasks and the scenario
+        same = (a.summary.tasks, a.summary.scenario) == (b.summary.tasks, b.summary.scenario)
+    if not same:
         na, nb = a.summary.tasks, b.summary.tasks
         out.append(f"task list ({na} vs {nb} tasks)" if na != nb else f"task list (other tasks, {na} each)")
     for what in ("budget", "seed"):
