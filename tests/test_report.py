@@ -19,8 +19,9 @@ from avos.fileio import write_json_atomic
 from avos.report.build import build_report
 from avos.report.episodes import choose_episode, replay
 from avos.report.inputs import find_outputs
-from avos.report.intervals import newcombe_interval, paired_bootstrap
+from avos.report.intervals import newcombe_interval, paired_bootstrap, paired_seeds_interval
 from avos.report.tables import fmt_rate
+from avos.report.verdict import fmt_signed
 from PIL import Image
 from typer.testing import CliRunner
 
@@ -392,6 +393,20 @@ def test_the_seeds_table_gives_every_seed_and_their_mean(tmp_path):
     assert "seed_" not in table_one and "seed_" not in "\n".join(verdict_lines(text))
     inputs = next(line for line in text.splitlines() if line.startswith("| search |"))
     assert "Ours (seed 0), Ours (seed 1), Ours (seed 2)" in inputs and inputs.rstrip(" |").endswith("runs/gt")
+    # the verdict adds the mean over seeds against the baseline, paired on the same tasks: seed means .25 to .50
+    # (t with 2 degrees of freedom) leave +.300 unclear, where the kept seed alone is clearly better
+    success = np.array([wins[m] for m in seeds], dtype=float)
+    lo, hi = paired_seeds_interval(success, np.array(wins["random"], dtype=float))
+    line = next(x for x in verdict_lines(text) if "over 3 seeds" in x)
+    assert line == (f"  - New object arrangement · Ground truth: Ours over 3 seeds .375 vs Random .075, +.300 (95% "
+                    f"interval {fmt_signed(lo)} to {fmt_signed(hi)}, Student-t over 3 seeds × the same 40 tasks): "
+                    "no clear difference; probability of improvement .650.")  # fmt: skip
+    assert lo < 0 < 0.3 < hi
+    summary = "\n".join(verdict_lines(text))
+    assert "the agent is better than the best baseline in 1" in summary
+    assert "Its mean over seeds is better than the best baseline in 0, worse in 0, not clearly different in 1" in (
+        summary
+    )
 
 
 def test_the_seeds_table_gives_fig5s_share_successful_of_the_tasks_starting_low(tmp_path):
