@@ -68,7 +68,7 @@ def world_stats_command(
                       f"{r['share_without_depth']:.3f}", f"{r['turn_360']:.2f}",
                       f"{r['random_walk_125']:.2f}")  # fmt: skip
     console.print(table)
-    title = "calibration by difficulty (targets of docs/task.md: turn .90/.89/.56, walk .99/.99/.80)"
+    title = "calibration by difficulty (targets of docs/guides/task.md: turn .90/.89/.56, walk .99/.99/.80)"
     table = number_table(title, ("difficulty", "scans", "360° turn", "walk 125"))
     for level, r in summary.items():
         table.add_row(level, str(r["scans"]), f"{r['turn_360']:.3f}", f"{r['random_walk_125']:.3f}")

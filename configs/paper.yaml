@@ -1,4 +1,4 @@
-# The paper's network and training (docs/task.md, "The network"): for a GPU. On 2 CPU cores it does ~700 updates an hour.
+# The paper's network and training (docs/guides/task.md, "The network"): for a GPU. On 2 CPU cores it does ~700 updates an hour.
 net:
   branches: {objects: [512, 512], view: [512], crop: [512]}
   pre_lstm: [1536]          # reference code: an extra FC 1536 before the LSTM

@@ -9,7 +9,8 @@ Layout (one store = one proposal type)::
 Arrays of a scan (N images, C = 33 classes, D embedding width):
 
 ``objects``     float32 [N, C, 4]  per class: centre x / W, centre y / H, size w·h/(W·H), confidence;
-                                   a class with no proposal has -1, -1, -1, 0 (docs/task.md, "What the agent observes")
+                                   a class with no proposal has -1, -1, -1, 0 (docs/guides/task.md, "What the
+                                   agent observes")
 ``top_boxes``   float32 [N, C, 4]  that proposal's box (xmin, ymin, xmax, ymax) in image pixels, -1 if none
 ``view``        float16 [N, D]     embedding of the whole image
 ``crop_index``  int32   [N, C]     row of ``crops`` holding the class's top-box crop embedding, -1 if none

@@ -63,7 +63,8 @@ class NetSettings(Strict):
 
 
 class DRQNSettings(Strict):
-    """Learning settings, as :class:`sb3_drqn.DRQN` arguments (defaults: the paper's, docs/task.md ("The network"))."""
+    """Learning settings, as :class:`sb3_drqn.DRQN` arguments (defaults: the paper's, docs/guides/task.md,
+    "The network")."""
 
     learning_rate: float = 1e-5
     buffer_size: int = 7500

@@ -1,4 +1,4 @@
-"""The baselines of docs/task.md ("Baselines and evaluations") behind one interface (:class:`Policy`), found by
+"""The baselines of docs/guides/task.md ("Baselines and evaluations") behind one interface (:class:`Policy`), found by
 name with :func:`make_policy`."""
 
 from __future__ import annotations

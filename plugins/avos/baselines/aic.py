@@ -1,4 +1,4 @@
-"""AIC: a policy trained only to approach the target so that the classifier grows more certain (docs/task.md,
+"""AIC: a policy trained only to approach the target so that the classifier grows more certain (docs/guides/task.md,
 "Baselines and evaluations").
 
 A small Q-function over where the target's top box is and how big and confident it is: the target's row of

@@ -20,12 +20,12 @@ from avos.dataset import World
 from avos.dataset.instances import INSTANCE_IDS
 from avos.store import FeatureStore, ScanFeatures
 
-# columns of the ``objects`` observation (docs/task.md, "What the agent observes")
+# columns of the ``objects`` observation (docs/guides/task.md, "What the agent observes")
 IS_TARGET, CENTRE_X, CENTRE_Y, SIZE, CONFIDENCE = range(5)
 
 
 class BayesianConfig(Strict):
-    """The voxel planner's grid, sensor model and decision rule (docs/task.md, "Baselines and evaluations")."""
+    """The voxel planner's grid, sensor model and decision rule (docs/guides/task.md, "Baselines and evaluations")."""
 
     voxel_size: float = Field(0.1, gt=0)  # metres
     rays: tuple[int, int] = (32, 18)  # depth rays across and down each view
@@ -46,7 +46,8 @@ class BayesianConfig(Strict):
 
 
 class BaselinesConfig(Strict):
-    """Settings of every baseline, and the agent's declaration rule (docs/task.md, "Baselines and evaluations")."""
+    """Settings of every baseline, and the agent's declaration rule (docs/guides/task.md, "Baselines and
+    evaluations")."""
 
     threshold: float = Field(0.3, ge=0, le=1)  # random-threshold and certainty-threshold declare above it
     declare_margin: float = 0.0  # ours declares when declare's Q-value beats every other's by this (reward units)

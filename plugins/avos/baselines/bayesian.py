@@ -1,4 +1,4 @@
-"""The Bayesian state-space planner (docs/task.md, "Baselines and evaluations"; after Ye & Tsotsos): a voxel
+"""The Bayesian state-space planner (docs/guides/task.md, "Baselines and evaluations"; after Ye & Tsotsos): a voxel
 belief over where the target is.
 
 Per episode a :class:`~avos.baselines.voxels.VoxelMap` covers the scan's camera positions plus a margin.

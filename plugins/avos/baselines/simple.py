@@ -1,4 +1,4 @@
-"""The simple baselines of docs/task.md ("Baselines and evaluations"): random, random + threshold (and its
+"""The simple baselines of docs/guides/task.md ("Baselines and evaluations"): random, random + threshold (and its
 certainty-threshold rule for termination), rotating, random navigation to unvisited poses, and forward.
 
 Policies meant for one subtask only never declare elsewhere: rotating, random-unvisited and forward are for

@@ -1,4 +1,4 @@
-"""AVD-format scans (docs/task.md, "Scans on disk"): read them (:mod:`.scan`, :mod:`.world`), write them
+"""AVD-format scans (docs/guides/task.md, "Scans on disk"): read them (:mod:`.scan`, :mod:`.world`), write them
 (:mod:`.writer`) and describe a world (:mod:`.stats`; :mod:`.world_stats` for ``avos world-stats``)."""
 
 from avos.dataset.scan import DEFAULT_INTRINSICS, Intrinsics, Scan, load_scan

@@ -1,4 +1,4 @@
-"""The 33 AVD instances, look-alike groups, box difficulty, image names and the paper's splits (docs/task.md,
+"""The 33 AVD instances, look-alike groups, box difficulty, image names and the paper's splits (docs/guides/task.md,
 "Scans on disk" and "The task")."""
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ TRAINING_OBJECTS: tuple[str, ...] = tuple(
     n for n in INSTANCE_NAMES if n != "paper_plate" and n not in UNFAMILIAR_OBJECTS
 )
 
-# The paper's split of real AVD (docs/task.md, "Scans on disk"), with each test scan's difficulty.
+# The paper's split of real AVD (docs/guides/task.md, "Scans on disk"), with each test scan's difficulty.
 PAPER_SPLITS: dict[str, dict[str, str]] = {
     "train": {
         s: ""

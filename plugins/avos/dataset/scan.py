@@ -1,4 +1,4 @@
-"""Read and validate one AVD-format scan folder (docs/task.md, "Scans on disk") into a :class:`Scan`.
+"""Read and validate one AVD-format scan folder (docs/guides/task.md, "Scans on disk") into a :class:`Scan`.
 
 Loading reads the metadata only (annotations.json, image_structs.mat, present_instance_names.txt,
 cameras.txt) and checks it; images are read on demand with :meth:`Scan.rgb` and :meth:`Scan.depth`.

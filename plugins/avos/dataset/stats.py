@@ -1,4 +1,4 @@
-"""World statistics: sizes, box counts, depth coverage and the calibration figures (docs/task.md, "The
+"""World statistics: sizes, box counts, depth coverage and the calibration figures (docs/guides/task.md, "The
 synthetic world"), from random starts."""
 
 from __future__ import annotations

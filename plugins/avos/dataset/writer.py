@@ -1,4 +1,4 @@
-"""Write a scan's AVD metadata files (docs/task.md, "Scans on disk"): annotations.json, image_structs.mat,
+"""Write a scan's AVD metadata files (docs/guides/task.md, "Scans on disk"): annotations.json, image_structs.mat,
 cameras.txt, names.
 
 The synthetic world renders the images; this module writes everything else, byte for byte reproducibly,
@@ -24,9 +24,9 @@ from scipy.spatial.transform import Rotation
 from avos.dataset.instances import INSTANCE_IDS, INSTANCE_NAMES
 from avos.fileio import write_bytes_atomic, write_json_atomic, write_text_atomic
 
-# Move order of the ``moves`` arrays everywhere in avos (action ids 1..6 of docs/task.md ("The task")).
+# Move order of the ``moves`` arrays everywhere in avos (action ids 1..6 of docs/guides/task.md ("The task")).
 MOVE_NAMES = ("forward", "backward", "left", "right", "rotate_ccw", "rotate_cw")
-# image_structs.mat field order (docs/task.md, "Scans on disk") and the JSON move each move field mirrors.
+# image_structs.mat field order (docs/guides/task.md, "Scans on disk") and the JSON move each move field mirrors.
 IMAGE_STRUCT_FIELDS = (
     "image_name", "t", "R", "world_pos", "direction", "quat", "scaled_world_pos", "image_id", "camera_id",
     "cluster_id", "rotate_cw", "rotate_ccw", "translate_forward", "translate_backward", "translate_right",

@@ -1,4 +1,4 @@
-"""The search task's actions, constants and reward rules (docs/task.md, "The task" and "Rewards"), shared by both
+"""The search task's actions, constants and reward rules (docs/guides/task.md, "The task" and "Rewards"), shared by both
 environments.
 
 The reward of a step depends only on four booleans: is the action ``declare``, does the move exist, was
@@ -29,7 +29,8 @@ DECLARE = 0
 
 
 class Rewards(Strict):
-    """The reward constants of docs/task.md ("Rewards"), in the order the rules apply (each later rule overrides)."""
+    """The reward constants of docs/guides/task.md ("Rewards"), in the order the rules apply (each later rule
+    overrides)."""
 
     step: float = -2.0  # 1. every action
     enter: float = 10.0  # 2. a move from a non-declarable into a declarable pose
@@ -56,7 +57,8 @@ class EnvConfig(Strict):
 
 
 def reward_for(declare: bool, legal: bool, was_declarable: bool, is_declarable: bool, rewards: Rewards) -> float:
-    """The reward of one step by the rules of docs/task.md ("Rewards"), applied in order, each later one overriding.
+    """The reward of one step by the rules of docs/guides/task.md ("Rewards"), applied in order, each later one
+    overriding.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""``SearchEnv``: one active object search episode at a time over a feature store (docs/task.md, "The task")."""
+"""``SearchEnv``: one active object search episode at a time over a feature store (docs/guides/task.md, "The task")."""
 
 from __future__ import annotations
 

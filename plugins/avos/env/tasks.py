@@ -1,6 +1,6 @@
 """Search tasks: a (scan, target, start image) triple, drawn at random for training or read from a list.
 
-Training draws (docs/task.md, "The task"): a uniformly random scan of the split, a uniformly random object of
+Training draws (docs/guides/task.md, "The task"): a uniformly random scan of the split, a uniformly random object of
 ``objects`` present in it (listed in the scan's present instances and in view somewhere in it: a look-alike
 standing there does not make it present), a uniformly random start image. Each draw
 consumes exactly three uniforms ``u`` of the episode's generator, mapped by ``floor(u * count)``, so that

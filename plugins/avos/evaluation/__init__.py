@@ -1,4 +1,4 @@
-"""Evaluation: task lists, protocol runners and metrics (docs/task.md, "Baselines and evaluations").
+"""Evaluation: task lists, protocol runners and metrics (docs/guides/task.md, "Baselines and evaluations").
 
 - :mod:`~avos.evaluation.tasks`: the 3-column task CSV, :func:`make_tasks` and the test lists of ``avos make-tasks``;
 - :mod:`~avos.evaluation.runner`: episodes of any method over a task list, in worker processes;

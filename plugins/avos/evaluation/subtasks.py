@@ -1,4 +1,4 @@
-"""The subtask protocols of docs/task.md ("Baselines and evaluations"): exploration (Fig. 4, Table III),
+"""The subtask protocols of docs/guides/task.md ("Baselines and evaluations"): exploration (Fig. 4, Table III),
 approaching (Fig. 5) and active termination (Table IV). Each writes ``episodes.csv``, ``summary.json`` and,
 where the paper has a figure, a PNG.
 

@@ -1,6 +1,6 @@
 """Task lists: the reference code's 3-column CSV ``scene,object,start_image``, no header, one task a row.
 
-:func:`make_tasks` draws the fixed lists of the evaluation protocols (docs/task.md, "Baselines and evaluations").
+:func:`make_tasks` draws the fixed lists of the evaluation protocols (docs/guides/task.md, "Baselines and evaluations").
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def make_tasks(
     scans, objects
         Scan names (of ``source``) and instance names, in the order the tasks are listed.
     starts_per_pair
-        Start images per pair: 100 for the search protocol, 50 for approaching (docs/task.md, "Baselines and
+        Start images per pair: 100 for the search protocol, 50 for approaching (docs/guides/task.md, "Baselines and
         evaluations"); drawn without replacement while the scan has enough candidate images.
     seed
         Fixes the draw.
@@ -111,7 +111,7 @@ def make_tasks(
     return tasks
 
 
-# starts per (scan, object) and whether they show the target (docs/task.md, "Baselines and evaluations")
+# starts per (scan, object) and whether they show the target (docs/guides/task.md, "Baselines and evaluations")
 TASK_KINDS = {"search": (100, False), "approach": (50, True)}
 
 

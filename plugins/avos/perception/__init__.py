@@ -1,2 +1,2 @@
-"""Perception y = g(x, o) (docs/task.md, "What the agent observes"): proposals, instance classifier, CNN
+"""Perception y = g(x, o) (docs/guides/task.md, "What the agent observes"): proposals, instance classifier, CNN
 embeddings, feature store."""

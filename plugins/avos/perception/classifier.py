@@ -1,4 +1,4 @@
-"""The instance classifier: a small CNN scoring every proposal with 33 confidences (docs/task.md, "What the agent
+"""The instance classifier: a small CNN scoring every proposal with 33 confidences (docs/guides/task.md, "What the agent
 observes").
 
 It sees each proposal as a 32×32 crop, normalised by the crop's own mean and spread (so lighting changes

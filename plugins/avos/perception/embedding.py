@@ -1,4 +1,4 @@
-"""ImageNet-pretrained CNN embeddings for y² (top-box crop) and y³ (whole image) (docs/task.md, "What the agent
+"""ImageNet-pretrained CNN embeddings for y² (top-box crop) and y³ (whole image) (docs/guides/task.md, "What the agent
 observes").
 
 Models, by name:

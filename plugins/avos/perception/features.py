@@ -3,7 +3,7 @@
 Per image: the proposals are scored with 33 confidences; each class keeps its highest-confidence proposal
 (one proposal may be the top box of several classes); the 33×4 table (centre x / W, centre y / H,
 w·h / (W·H), confidence) and the top boxes are stored, with the embedding of the whole image and one crop
-embedding per distinct top box. ``declarable`` (docs/task.md, "The task") asks whether the class's top box has
+embedding per distinct top box. ``declarable`` (docs/guides/task.md, "The task") asks whether the class's top box has
 IoU > 0.3 with a ground-truth box of the class's look-alike group; ``in_view`` whether the image holds such a box
 at all.
 """
@@ -45,7 +45,7 @@ def top_boxes_per_class(boxes: np.ndarray, confidences: np.ndarray) -> tuple[np.
 
 
 def object_table(top_boxes: np.ndarray, top_conf: np.ndarray, width: int, height: int) -> np.ndarray:
-    """The [33, 4] table of docs/task.md ("What the agent observes"): cx / W, cy / H, w·h / (W·H), confidence;
+    """The [33, 4] table of docs/guides/task.md ("What the agent observes"): cx / W, cy / H, w·h / (W·H), confidence;
     -1, -1, -1, 0 if absent."""
     x0, y0, x1, y1 = top_boxes.T
     table = np.stack(
@@ -58,7 +58,8 @@ def object_table(top_boxes: np.ndarray, top_conf: np.ndarray, width: int, height
 
 
 def declarable_mask(top_boxes: np.ndarray, gt_boxes: np.ndarray, groups: np.ndarray) -> np.ndarray:
-    """Bool [33]: class c's top box has IoU > 0.3 with a GT box of a member of c's group (docs/task.md, "The task")."""
+    """Bool [33]: class c's top box has IoU > 0.3 with a GT box of a member of c's group (docs/guides/task.md,
+    "The task")."""
     if len(gt_boxes) == 0:
         return np.zeros(NUM_INSTANCES, bool)
     iou = box_iou(top_boxes, gt_boxes[:, :4])  # [33, k]; an absent class's -1 box has IoU 0

@@ -1,4 +1,4 @@
-"""Object proposals by name: ``gt``, ``selective-search`` and ``file`` (docs/task.md, "What the agent observes").
+"""Object proposals by name: ``gt``, ``selective-search`` and ``file`` (docs/guides/task.md, "What the agent observes").
 
 Every method gives float32 boxes ``[k, 4]`` (xmin, ymin, xmax, ymax) in pixels of the full-size image.
 

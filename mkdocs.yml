@@ -1,0 +1,102 @@
+site_name: avos
+site_description: Active visual object search — explore, approach and terminate — on AVD-format scans
+repo_name: avos
+copyright: avos contributors, MIT licence
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - navigation.footer
+    - navigation.indexes
+    - search.highlight
+    - search.suggest
+    - content.code.copy
+    - toc.follow
+  palette:
+    - scheme: default
+      primary: indigo
+      toggle: {icon: material/brightness-7, name: Dark mode}
+    - scheme: slate
+      primary: indigo
+      toggle: {icon: material/brightness-4, name: Light mode}
+
+# The raw `avos report` folders: their report.md is included by the page beside it (not a page of its own), and
+# the self-contained report.html is not copied into the site.
+exclude_docs: |
+  results/*/report/report.md
+  results/*/report/report.html
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn  # with --strict a link to a missing heading fails the build
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+  - pymdownx.highlight
+  - pymdownx.inlinehilite
+
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [plugins]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            merge_init_into_class: true
+            show_signature_annotations: true
+            separate_signature: true
+            filters: ["!^_"]
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Guides:
+      - The task: guides/task.md
+      - The synthetic world: guides/synthetic-world.md
+      - Real AVD: guides/real-avd.md
+      - Configs: guides/configs.md
+      - The learners and the env as a library: guides/library.md
+      - Sweeps: guides/sweeps.md
+      - Scale-out with Ray: guides/ray.md
+      # Pages from parallel work, wired in at merge:
+      # - Statistics: guides/statistics.md
+      # - Learner speed: guides/learner-speed.md
+      # - Generalisation: guides/generalisation.md
+      # - Scaling: guides/scaling.md
+  - Departures from the paper: departures.md
+  - Results:
+      - results/index.md
+      - Does the agent beat the baselines?: results/paper-world.md
+      - Where it loses, and why: results/where-ours-loses.md
+      - What was tried for the failing cells: results/what-was-tried.md
+      - Learning on the small world: results/small-world.md
+      - The learners on CartPole: results/cartpole.md
+      - The world and its perception: results/world.md
+      - What the demo gives: results/demo.md
+      - The fast demo's report: results/demo-fast/index.md
+      - History (earlier rounds): results/history.md
+  - Benchmarks: benchmarks.md
+  - Reference:
+      - sb3_drqn: reference/sb3_drqn.md
+      - avos.env: reference/env.md
+      - avos.evaluation: reference/evaluation.md
+      - CLI: reference/cli.md
