@@ -22,11 +22,11 @@ theme:
       primary: indigo
       toggle: {icon: material/brightness-4, name: Light mode}
 
-# The raw `avos report` folders: their report.md is included by the page beside it (not a page of its own), and
-# the self-contained report.html is not copied into the site.
+# A committed `avos report` folder's report.md is included by the index.md beside it, not a page of its own; the
+# CLI page's generator is a script, not a page.
 exclude_docs: |
-  results/*/report/report.md
-  results/*/report/report.html
+  results/demo-fast/report.md
+  make_cli_page.py
 
 validation:
   omitted_files: warn

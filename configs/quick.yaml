@@ -8,7 +8,8 @@
 # - crop dropout 0.5 (the paper: 0.1) and 70% successful episodes per batch (the paper: 50%). Agents trained on the
 #   training objects saw the test target in 83% of hard-scan episodes but declared in 10%: the crop embedding of an
 #   object never searched for is unlike any seen, and successes are rare in replay. Leaning less on the crop and
-#   replaying more successes makes the agent declare on test objects (docs/results/small-world.md says how this was chosen).
+#   replaying more successes makes the agent declare on test objects (docs/results/small-world.md: how it was
+#   chosen).
 net:
   branches: {objects: [128], view: [64], crop: [64]}
   row_mlp: {objects: [32]}  # one MLP for all 33 rows, pooled: what it learns of the target row holds for unseen objects

@@ -1,5 +1,5 @@
-"""A tiny world, a feature store, PQN on the batched env, an evaluation against a baseline: about two minutes on a
-CPU. Run it as ``python examples/quickstart.py [FOLDER]``; it writes into FOLDER (default ``quickstart``).
+"""A tiny world, a feature store, PQN on the batched env, an evaluation against a baseline: about three minutes
+on a CPU. Run it as ``python examples/quickstart.py [FOLDER]``; it writes into FOLDER (default ``quickstart``).
 """
 
 import sys
