@@ -48,6 +48,7 @@ markdown_extensions:
       check_paths: true
   - pymdownx.highlight
   - pymdownx.inlinehilite
+  - mdx_truly_sane_lists  # lists nest by 2 spaces, as `avos report` and GitHub write them
 
 plugins:
   - search
