@@ -46,7 +46,7 @@ def _thresholds(text: str) -> list[float]:
 
 
 def tune_threshold_command(
-    store: Path = typer.Option(..., help="Feature store (`avos cache-features` output); only its training scans run."),
+    store: Path = typer.Option(..., help="Feature store (`avos cache-features`); only its validation scans run."),
     method: str = typer.Option(
         "random-threshold",
         help="random-threshold (search protocol) | certainty-threshold (termination protocol) | ours:RUN (the "
@@ -59,7 +59,7 @@ def tune_threshold_command(
         "the agent's declare margin, in reward units).",
     ),
     out: Path = typer.Option(..., help="Output folder: baselines.yaml (the chosen value), tuning.json, tuning.png."),
-    tasks: int = typer.Option(1000, min=1, help="Validation tasks on the training scans."),
+    tasks: int = typer.Option(1000, min=1, help="Validation tasks (held-out validation scans, else training scans)."),
     seed: int = typer.Option(0, help="Seed of the validation tasks (as train.seed) and of the episodes."),
     repeats_random: int = typer.Option(10, min=1, help="Runs of each task for random methods."),
     workers: int = typer.Option(2, min=1, help="Worker processes."),
@@ -70,17 +70,23 @@ def tune_threshold_command(
     ),
     set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set rotating_turns=5."),
 ) -> None:
-    """Choose a threshold baseline's threshold, or the agent's declare margin, on validation tasks of the training
-    scans (never the test scans); pass OUT/baselines.yaml to `avos eval --baselines-config`."""
+    """Choose a threshold baseline's threshold, or the agent's declare margin, on validation tasks of the held-out
+    validation scans (the training scans where the store has none; never the test scans); pass OUT/baselines.yaml
+    to `avos eval --baselines-config`."""
     from avos.baselines import BaselinesConfig
     from avos.config import load_config
+    from avos.dataset.splits import validation_of
     from avos.evaluation.tuning import tune_threshold, tuned_setting
+    from avos.store import open_store
 
     setting, protocol = tuned_setting(method, protocol)
     label = setting.replace("_", " ")
+    validation = validation_of(open_store(store).splits)
     console.print(f"Tuning {method}'s {label} ({protocol} protocol) on {tasks} validation tasks into [bold]{out}[/]")
+    console.print(f"  {validation.note}")
+    scans = "held-out scans" if validation.held_out else "training scans"
+    table = number_table(f"{method}, validation ({scans})", (label, "episodes", "success", "95% CI"))
     candidates = None if thresholds is None else _thresholds(thresholds)
-    table = number_table(f"{method}, validation (training scans)", (label, "episodes", "success", "95% CI"))
 
     def show(value, rate) -> None:
         lo, hi = rate.success_rate_ci

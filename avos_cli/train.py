@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 from avos import AvosError
+from avos.dataset.splits import Validation
 from avos.drawing.plots import plot_learning_curve, plot_validation_curves
 from avos.training import read_curve, run_curves, train
 from rich.table import Table
@@ -26,14 +27,14 @@ def train_command(
         None, "--config", help="configs/pqn.yaml or quick.yaml (CPU), paper.yaml (GPU) or ci.yaml."
     ),
     set_: list[str] = typer.Option(None, "--set", help="Override a config key, e.g. --set train.total_steps=1000."),
-    seeds: int = typer.Option(1, help="Train this many seeds; keep the best on training tasks (the paper: 3)."),
+    seeds: int = typer.Option(1, help="Train this many seeds; keep the best on validation tasks (the paper: 3)."),
     resume: Path = typer.Option(None, "--resume", help="Continue the run in this folder from its checkpoints."),
     workers: int = typer.Option(1, help="Seeds trained at once, one process each (quick config: 1 per core)."),
     executor: str = EXECUTOR,
     ray_address: str = RAY_ADDRESS,
 ) -> None:
-    """Train the agent (DRQN or PQN, the config's `algorithm`) on the training split, validating on training-scan
-    tasks."""
+    """Train the agent (DRQN or PQN, the config's `algorithm`) on the training split, validating on the held-out
+    validation scans (on training scans where the store has none)."""
     run = resume or out
     if run is None:
         raise typer.BadParameter("give --out RUN for a new run or --resume RUN to continue one.")
@@ -49,10 +50,11 @@ def train_command(
             bar.update(tasks[seed], completed=p["steps"], status=status)
 
         summary = train(config, store, run, set_, seeds, resume is not None, update, workers, executor, ray_address)
+    console.print(f"  {Validation.from_json(summary['validation']).note}")
     for r in summary["seeds"]:
         console.print(
-            f"  seed {r['seed']}: {r['steps']} steps in {r['minutes']:.1f} min, training-task success "
-            f"{r['training_task_success']:.3f} (best validation {r['best_validation_success']:.3f})"
+            f"  seed {r['seed']}: {r['steps']} steps in {r['minutes']:.1f} min, validation success "
+            f"{r['training_task_success']:.3f} (best during training {r['best_validation_success']:.3f})"
         )
     console.print(f"Kept seed {summary['kept_seed']}: [bold]{run / 'model.zip'}[/]")
 
@@ -83,14 +85,15 @@ def choose_command(
     runs: list[Path] = typer.Argument(..., help="Finished run folders of `avos train`, the simplest config first."),
 ) -> None:
     """Choose among runs (configs) by validation alone: the best mean over seeds of each seed's validation success
-    (training scans). Test results are never read."""
+    (on the store's validation scans). Test results are never read."""
     from avos.selection import choose_run
 
     best, results = choose_run(runs)
     numbers = sorted({k for r in results for k in r.seeds})
     first = results[0]
     table = number_table(
-        f"validation success ({first.validation_tasks} training-scan tasks, train.seed {first.validation_seed})",
+        f"validation success ({first.validation_tasks} tasks of the {first.validation_split} scans, "
+        f"train.seed {first.validation_seed})",
         ("run", *(f"seed {k}" for k in numbers), "mean", "kept seed", "chosen"),
     )
     for r in results:

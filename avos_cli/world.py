@@ -12,7 +12,7 @@ from pathlib import Path
 import typer
 from avos.dataset import open_world
 from avos.dataset.world_stats import write_world_stats
-from avos.synthetic.world import PRESETS, make_world, world_specs
+from avos.synthetic.world import PRESETS, make_world, resolve_preset, world_specs
 
 from avos_cli.console import console, number_table, progress
 from avos_cli.executor import EXECUTOR, RAY_ADDRESS
@@ -27,10 +27,20 @@ def make_world_command(
     ray_address: str = RAY_ADDRESS,
     width: int = typer.Option(None, help="Image width (default: the preset's; keep 16:9 with --height)."),
     height: int = typer.Option(None, help="Image height (default: the preset's)."),
+    train_arrangements: int = typer.Option(
+        None, help="Arrangements trained on per training home, 1-7 (default: the preset's; paper-x4: 2)."
+    ),
+    extra_train_homes: int = typer.Option(
+        None, help="Further training homes of each difficulty (default: the preset's; paper-x4: 4)."
+    ),
+    extra_scale: float = typer.Option(
+        None, help="Scale of the further homes' apartments (default: the preset's; smaller: fewer images)."
+    ),
 ) -> None:
-    """Write a synthetic AVD-format world: scans, product images, splits."""
+    """Write a synthetic AVD-format world: scans, product images, splits (train, validation, test)."""
     console.print(f"Writing a [bold]{preset}[/] world to [bold]{out}[/]")
-    n_scans = sum(len(g) for g in world_specs(PRESETS[preset], seed).values()) if preset in PRESETS else 0
+    options = dict(train_arrangements=train_arrangements, extra_train_homes=extra_train_homes, extra_scale=extra_scale)
+    n_scans = sum(len(g) for g in world_specs(resolve_preset(preset, **options), seed).values())
     with progress() as bar:
         task = bar.add_task("scans", total=n_scans, status="")
 
@@ -38,7 +48,7 @@ def make_world_command(
             note = "kept" if summary.get("skipped") else f"{summary['images']} images"
             bar.update(task, advance=1, status=f"{summary['scan']}: {note}")
 
-        splits = make_world(out, preset, seed, workers, width, height, done, executor, ray_address)
+        splits = make_world(out, preset, seed, workers, width, height, done, executor, ray_address, **options)
     for split, scans in splits.items():
         console.print(f"  {split}: {', '.join(f'{s} ({d})' for s, d in scans.items())}")
 

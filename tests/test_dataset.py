@@ -416,7 +416,7 @@ def test_open_world_with_splits_and_products(tmp_path):
     world = open_world(tmp_path)
     assert world.scan_names == ("Home_001_1", "Home_001_2", "Home_002_1")
     assert world.instance_ids["background"] == 0 and world.instance_ids["red_cup"] == 33
-    assert world.splits == splits
+    assert world.splits == {**splits, "validation": {}}  # a world made before validation scans: none
     assert world.split("train") == ["Home_001_1", "Home_002_1"] and world.split("test_apartment") == []
     assert world.difficulty("Home_001_2") == "medium" and world.difficulty("Home_009_1") == ""
     assert [p.name for p in world.products["red_cup"]] == ["a.png", "b.png"] and list(world.products) == ["red_cup"]
@@ -425,8 +425,9 @@ def test_open_world_with_splits_and_products(tmp_path):
     assert scan.image_names[0] == "000120000010101.jpg"
     with pytest.raises(AvosError, match="has no scan 'Home_003_1'"):
         world.scan("Home_003_1")
+    assert world.split("validation") == []
     with pytest.raises(AvosError, match="unknown split"):
-        world.split("validation")
+        world.split("val")
 
 
 def test_world_without_splits_uses_paper_splits(tmp_path):
@@ -441,7 +442,12 @@ def test_world_without_splits_uses_paper_splits(tmp_path):
     ("splits", "match"),
     [
         ("{", "splits.json is malformed JSON"),
-        (json.dumps({"train": {}}), "exactly the keys train, test_arrangement, test_apartment"),
+        (json.dumps({"train": {}}), r"the keys train, test_arrangement, test_apartment \(and optionally validation\)"),
+        (
+            json.dumps({"train": {"Home_001_1": "hard"}, "validation": {"Home_001_1": "hard"}, "test_arrangement": {},
+                        "test_apartment": {}}),  # fmt: skip
+            r"splits.json: scan Home_001_1 is in both the train and the validation split; a scan belongs to one",
+        ),
         (
             json.dumps({"train": {"Home_001_1": "easy"}, "test_arrangement": {}, "test_apartment": {}}),
             "train.Home_001_1 has difficulty 'easy'",

@@ -1,10 +1,11 @@
 """Choosing among training runs (configs) by validation alone (`avos choose`).
 
-Every seed of a run validates on the same tasks of the training scans (``train.validation_tasks``, fixed by
-``train.seed``) and writes its result to ``summary.json`` (``training_task_success``: its kept checkpoint replayed on
-those tasks at the end). A run's score is the mean of that over its seeds; the chosen run is the best score, the
-first given on a tie (list the simpler config first). Nothing here reads a test result, so evaluating on test scans
-cannot change a choice.
+Every seed of a run validates on the same tasks of the store's validation scans (``train.validation_tasks``, fixed
+by ``train.seed``; the held-out validation split, or the training scans of a store without one) and writes its result
+to ``summary.json`` (``training_task_success``: its kept checkpoint replayed on those tasks at the end). A run's score
+is the mean of that over its seeds; the chosen run is the best score, the first given on a tie (list the simpler
+config first). Runs are only compared when they validated on the same tasks of the same store. Nothing here reads a
+test result, so evaluating on test scans cannot change a choice.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ class RunValidation:
     kept_seed: int
     validation_tasks: int
     validation_seed: int
+    store: str | None  # the store trained and validated on (None: a run that recorded none)
+    validation_split: str  # train or validation (:func:`avos.dataset.splits.validation_of`)
 
     @property
     def mean(self) -> float:
@@ -44,7 +47,10 @@ def run_validation(run: Path) -> RunValidation:
     summary = json.loads(path.read_text())
     cfg = load_config(TrainConfig, run / "config.yaml")
     seeds = {int(r["seed"]): float(r["training_task_success"]) for r in summary["seeds"]}
-    return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed)
+    recorded = json.loads((run / "run.json").read_text()) if (run / "run.json").is_file() else {}
+    split = recorded.get("validation", {}).get("split", "train")  # runs from before held-out validation: train
+    return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed,
+                         recorded.get("store"), split)  # fmt: skip
 
 
 def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]]:
@@ -53,8 +59,8 @@ def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]
     Raises
     ------
     AvosError
-        When the runs validated on different task sets (another ``train.validation_tasks`` or ``train.seed``):
-        their scores would not be comparable.
+        When the runs validated on different task sets (another ``train.validation_tasks`` or ``train.seed``, or
+        another store): their scores would not be comparable.
     """
     if not runs:
         raise AvosError("no runs to choose from; give run folders written by `avos train`.")
@@ -64,5 +70,10 @@ def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]
         listed = ", ".join(f"{r.run} ({r.validation_tasks} tasks, train.seed {r.validation_seed})" for r in results)
         raise AvosError(f"the runs validated on different tasks ({listed}); train them with the same "
                         "train.validation_tasks and train.seed.")  # fmt: skip
+    stores = {(r.store, r.validation_split) for r in results}
+    if len(stores) > 1:
+        listed = ", ".join(f"{r.run} ({r.store}, {r.validation_split} scans)" for r in results)
+        raise AvosError(f"the runs trained on different stores or validated on different scans ({listed}); "
+                        "train them on the same store.")  # fmt: skip
     best = max(results, key=lambda r: r.mean)  # max keeps the first of equals
     return best, results

@@ -33,6 +33,7 @@ import numpy as np
 
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_NAMES, target_rows
+from avos.dataset.splits import check_disjoint
 from avos.fileio import atomic_path, write_json_atomic
 
 SCHEMA_VERSION = 2  # 2: manifests list the scan's present instances (``present_instances``)
@@ -275,7 +276,7 @@ class FeatureStore:
 
     @property
     def splits(self) -> dict[str, dict[str, str]]:
-        """Split name → {scan: difficulty}, as in the world's ``splits.json``."""
+        """Split name → {scan: difficulty}, as in the world's ``splits.json`` (disjoint: checked on opening)."""
         return self.info["splits"]
 
     def scan_names(self) -> list[str]:
@@ -293,7 +294,8 @@ def write_store_info(store_dir: str | Path, info: dict) -> None:
 
 
 def open_store(store_dir: str | Path, proposals: str | None = None) -> FeatureStore:
-    """Open a feature store folder; refuse one of another schema version or proposal type."""
+    """Open a feature store folder; refuse one of another schema version or proposal type, or whose splits share a
+    scan (:func:`avos.dataset.splits.check_disjoint`)."""
     store_dir = Path(store_dir)
     path = store_dir / "store.json"
     if not path.is_file():
@@ -306,4 +308,5 @@ def open_store(store_dir: str | Path, proposals: str | None = None) -> FeatureSt
         raise AvosError(f"{path}: schema version {info.get('schema_version')} is not {SCHEMA_VERSION}; {RERUN}.")
     if proposals is not None and info.get("proposals") != proposals:
         raise AvosError(f"{path}: built with proposals={info.get('proposals')!r}, not {proposals!r}; {RERUN}.")
+    check_disjoint(info.get("splits", {}), path)
     return FeatureStore(path=store_dir, info=info)

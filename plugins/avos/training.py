@@ -2,10 +2,12 @@
 
 The config's ``algorithm`` picks the learner: ``drqn`` (:class:`sb3_drqn.DRQN`, episode replay, the paper's) or
 ``pqn`` (:class:`sb3_drqn.PQN`, batched Q(λ) over hundreds of envs, no replay); both train the same recurrent
-dueling Q-network. A run folder holds ``config.yaml`` (resolved), ``run.json`` (seeds, store), ``model.zip`` (the
-kept agent), ``summary.json`` and one ``seed_K/`` folder per seed with its learning curve (``curve.csv``, plotted in
-``curve.png``), ``best.zip`` (best validation success), ``last.zip`` (+ ``replay.pkl`` for DRQN) to resume, and
-TensorBoard logs. Validation uses tasks of the training scans only: choosing checkpoints on test scans would leak.
+dueling Q-network. A run folder holds ``config.yaml`` (resolved), ``run.json`` (seeds, store, splits),
+``model.zip`` (the kept agent), ``summary.json`` and one ``seed_K/`` folder per seed with its learning curve
+(``curve.csv``, plotted in ``curve.png``), ``best.zip`` (best validation success), ``last.zip`` (+ ``replay.pkl``
+for DRQN) to resume, and TensorBoard logs. Validation uses tasks of the store's held-out validation scans (its
+training scans when it has none: ``run.json``'s ``validation`` records which); choosing checkpoints on test scans
+would leak.
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from avos import AvosError
 from avos.config import Strict, dump_config, load_config
+from avos.dataset.splits import validation_of
 from avos.drawing.plots import plot_learning_curve
-from avos.env import EnvConfig, SearchVecEnv, Task, load_tables
+from avos.env import EnvConfig, SearchVecEnv, Task, load_tables, load_validation_tables
 from avos.env.inputs import AUXILIARY_KEY, TARGET_KEY, VISITED_KEY, VecAgentInputs
 from avos.env.play import play_tasks
 from avos.env.rules import DECLARE, NUM_ACTIONS
@@ -114,7 +117,7 @@ class TrainSettings(Strict):
     time_limit_minutes: float | None = None  # stop a seed after this long (the quick config's bound)
     n_envs: int = Field(16, ge=1)  # episodes stepped together
     observation: Literal["full", "index"] = "full"  # index: the env emits table rows, the network gathers them
-    validation_tasks: int = Field(200, ge=1)  # tasks of the training scans, fixed by train.seed (all seeds alike)
+    validation_tasks: int = Field(200, ge=1)  # tasks of the validation scans, fixed by train.seed (all seeds alike)
     validate_every: int = Field(50_000, ge=1)  # environment steps
     checkpoint_every: int = Field(50_000, ge=1)
     device: str = "auto"
@@ -455,9 +458,9 @@ def train_seed(cfg: TrainConfig, store: str | Path, run: Path, seed: int, on_pro
         th.set_num_threads(cfg.train.threads)
     model_class = ALGORITHMS[cfg.algorithm]
     env, lookup = training_env(cfg, store, seed)
-    tables = env.tables
     env = agent_view(env, input_keys(cfg.net))
     # one validation set for every seed of the run (and for any run with the same train.seed): comparable curves
+    tables = load_validation_tables(store, cfg.env)
     tasks = validation_tasks(tables, cfg.train.validation_tasks, cfg.train.seed)
     resumed = _has_checkpoint(model_class, run)
     if resumed:
@@ -508,7 +511,13 @@ def train(
     ray_address: str | None = None,
     on_validation: Callable[[int, float], None] | None = None,
 ) -> dict:
-    """Train ``seeds`` agents and keep the one with the best training-task success (the paper's protocol).
+    """Train ``seeds`` agents and keep the one with the best success on the validation tasks (the paper's protocol,
+    on held-out validation scans when the store has them).
+
+    ``run.json`` records the store's splits (train, validation, test scans) and where validation is
+    (:func:`avos.dataset.splits.validation_of`); ``summary.json`` repeats the latter. Each seed's
+    ``training_task_success`` (a name kept from when validation sat on the training scans) is its kept checkpoint
+    replayed on the validation tasks.
 
     Parameters
     ----------
@@ -555,14 +564,18 @@ def train(
             raise AvosError(f"{out}: a run is already there; use --resume {out} or another --out.")
         cfg = load_config(TrainConfig, config, overrides)
     cpus, gpus = seed_resources(cfg, executor, ray_address)
+    opened = open_store(store)  # refuses a folder that is no store, or splits that share a scan, before any work
+    splits = {split: list(scans) for split, scans in opened.splits.items()}
+    validation = validation_of(opened.splits).to_json()
+    if resume and recorded.get("splits", splits) != splits:
+        raise AvosError(f"{out / 'run.json'}: the run started on other splits than {opened.path / 'store.json'} holds "
+                        "now; resume it on the store it started on, or start a new run.")  # fmt: skip
     if not resume:
         out.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out / "config.yaml", dump_config(cfg))
-        proposals = open_store(store).proposals  # also refuses a folder that is no store, before any work
-        write_json_atomic(
-            out / "run.json",
-            {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": proposals, "algorithm": cfg.algorithm},
-        )
+        run_info = {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": opened.proposals,
+                    "algorithm": cfg.algorithm, "splits": splits, "validation": validation}  # fmt: skip
+        write_json_atomic(out / "run.json", run_info)
     workers = min(workers, seeds)  # one seed trains in this process, like workers=1
     seed_list = [cfg.train.seed + k for k in range(seeds)]
     with progress_channel(on_progress, workers, executor, ray_address) as reporter:
@@ -571,6 +584,6 @@ def train(
     results = [by_index[k] for k in range(seeds)]
     best = max(results, key=lambda r: r["training_task_success"])
     shutil.copyfile(out / f"seed_{best['seed']}" / "best.zip", out / "model.zip")
-    summary = {"kept_seed": best["seed"], "seeds": results}
+    summary = {"kept_seed": best["seed"], "seeds": results, "validation": validation}
     write_json_atomic(out / "summary.json", summary)
     return summary

@@ -13,9 +13,9 @@ import numpy as np
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_IDS, PAPER_SPLITS, group_matrix, target_rows
 from avos.dataset.scan import Scan, load_scan
+from avos.dataset.splits import SPLIT_NAMES, TEST_SPLITS, VALIDATION, check_disjoint
 
 SCAN_FOLDER = re.compile(r"(Home|Office|Gen)_\d{3}_\d")
-SPLIT_NAMES = ("train", "test_arrangement", "test_apartment")
 DIFFICULTIES = ("simple", "medium", "hard")
 
 
@@ -32,8 +32,9 @@ class World:
     scan_names
         The scan folders present (holding annotations.json), sorted.
     splits
-        ``{"train": {scan: difficulty}, "test_arrangement": {...}, "test_apartment": {...}}`` from the root's
-        ``splits.json``, else the paper's split of real AVD (training scans have difficulty ``""`` there).
+        ``{"train": {scan: difficulty}, "validation": {...}, "test_arrangement": {...}, "test_apartment": {...}}``
+        from the root's ``splits.json`` (disjoint; ``validation`` empty when the file has none), else the paper's
+        split of real AVD (training scans have difficulty ``""`` there; no validation scans).
     products
         Instance name → its sorted product images (``products/<name>/*.png``); empty without that folder.
     """
@@ -61,13 +62,13 @@ class World:
 
     def test_scans(self) -> list[str]:
         """The scans of the test splits that this world holds: the new arrangements, then the new apartments."""
-        return [scan for split in SPLIT_NAMES[1:] for scan in self.split(split)]
+        return [scan for split in TEST_SPLITS for scan in self.split(split)]
 
     def split(self, split: str) -> list[str]:
-        """The scans of ``split`` (train, test_arrangement or test_apartment) that this world holds."""
-        if split not in self.splits:
+        """The scans of ``split`` (train, validation, test_arrangement or test_apartment) that this world holds."""
+        if split not in SPLIT_NAMES:
             raise AvosError(f"unknown split {split!r}: use one of {', '.join(SPLIT_NAMES)}.")
-        return [s for s in self.splits[split] if s in self.scan_names]
+        return [s for s in self.splits.get(split, {}) if s in self.scan_names]
 
     def scan_in_view(self, scan: str) -> tuple[list[str], np.ndarray]:
         """A scan's image names and bool [n, 33]: a ground-truth box of the class's group is in the image."""
@@ -134,8 +135,9 @@ def _read_splits(file: Path, scan_names: tuple[str, ...]) -> dict[str, dict[str,
         splits = json.loads(file.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise AvosError(f"{file} is malformed JSON ({exc.msg} at line {exc.lineno}): regenerate it.") from None
-    if not isinstance(splits, dict) or sorted(splits) != sorted(SPLIT_NAMES):
-        raise AvosError(f"{file} must be an object with exactly the keys {', '.join(SPLIT_NAMES)}.")
+    required = [name for name in SPLIT_NAMES if name != VALIDATION]
+    if not isinstance(splits, dict) or not set(required) <= set(splits) or not set(splits) <= set(SPLIT_NAMES):
+        raise AvosError(f"{file} must be an object with the keys {', '.join(required)} (and optionally {VALIDATION}).")
     for split, members in splits.items():
         if not isinstance(members, dict):
             raise AvosError(f"{file}: {split!r} must map scan names to simple|medium|hard.")
@@ -144,7 +146,8 @@ def _read_splits(file: Path, scan_names: tuple[str, ...]) -> dict[str, dict[str,
                 raise AvosError(f"{file}: {split}.{scan} has difficulty {difficulty!r}, not simple|medium|hard.")
             if scan not in scan_names:
                 raise AvosError(f"{file}: {split} names scan {scan!r}, which is not in {file.parent}.")
-    return {split: dict(splits[split]) for split in SPLIT_NAMES}
+    check_disjoint(splits, file)
+    return {split: dict(splits.get(split, {})) for split in SPLIT_NAMES}
 
 
 def _products(folder: Path) -> dict[str, list[Path]]:

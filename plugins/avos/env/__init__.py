@@ -6,7 +6,7 @@ import gymnasium
 from avos.env.lookup import LookupTables, expand_observation
 from avos.env.rules import ACTION_NAMES, NUM_ACTIONS, EnvConfig, Rewards
 from avos.env.search_env import SearchEnv
-from avos.env.tables import SearchTables, load_tables
+from avos.env.tables import SearchTables, load_tables, load_validation_tables
 from avos.env.tasks import Task
 from avos.env.vec_env import SearchVecEnv
 
@@ -27,4 +27,5 @@ __all__ = [
     "Task",
     "expand_observation",
     "load_tables",
+    "load_validation_tables",
 ]

@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 from avos import AvosError
 from avos.dataset.instances import NUM_INSTANCES
+from avos.dataset.splits import Validation, check_disjoint, validation_of
 from avos.env.rules import NUM_ACTIONS, EnvConfig
 from avos.store import RERUN, ScanFeatures, check_settings, open_store
 
@@ -128,6 +129,11 @@ class SearchTables:
         """The scans of ``split`` named in the store's ``splits``, or an error listing the splits."""
         return split_scans(self.info, split, self.path)
 
+    @property
+    def validation(self) -> Validation:
+        """Where the store's validation is (:func:`avos.dataset.splits.validation_of` of its splits)."""
+        return validation_of(self.info.get("splits", {}))
+
     def scan_in_view(self, scan: str) -> tuple[list[str], np.ndarray]:
         """A scan's image names and bool [n, 33]: a ground-truth box of the class's group is in the image."""
         s = self.scan_index(scan)
@@ -223,6 +229,12 @@ def load_tables(
     return tables_from_features(features, opened.info, Path(opened.path))
 
 
+def load_validation_tables(store: str | Path, config: EnvConfig | None = None) -> SearchTables:
+    """The tables of the scans every choice is made on: the store's validation split, or its training scans when
+    it has no validation scans (:attr:`SearchTables.validation` says which)."""
+    return load_tables(store, config=config, split=validation_of(open_store(store).splits).split)
+
+
 def check_env_settings(info: dict, path: Path, config: EnvConfig) -> None:
     """A store's ``store.json`` (``info``) against the env's settings: an error naming the first that differs."""
     for key, want in expected_settings(config).items():
@@ -278,10 +290,12 @@ def tables_from_features(features: list[ScanFeatures], info: dict, path: Path) -
     features
         The scans, in table order.
     info
-        The store's ``store.json`` (its ``splits`` choose training scans).
+        The store's ``store.json`` (its ``splits`` choose training and validation scans; splits that share a scan
+        are refused).
     path
         Where the store is, for messages.
     """
+    check_disjoint(info.get("splits", {}), Path(path) / "store.json")
     _check_shapes(features)
     sizes = [f.num_images for f in features]
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)

@@ -38,13 +38,10 @@ AGENT_BATCH = 256  # episodes a batched policy plays at once (one forward pass o
 
 
 def scan_groups(store_info: dict) -> dict[str, tuple[str, str]]:
-    """Scan → (scenario, difficulty) from the store's splits; test splits win over ``train``."""
-    groups: dict[str, tuple[str, str]] = {}
+    """Scan → (scenario, difficulty) from the store's splits: the split is the scenario (each scan has one: the
+    tables refuse splits that share a scan)."""
     splits = store_info.get("splits", {})
-    for split in sorted(splits, key=lambda s: s == "train"):
-        for scan, difficulty in splits[split].items():
-            groups.setdefault(scan, (split, difficulty))
-    return groups
+    return {scan: (split, difficulty) for split, members in splits.items() for scan, difficulty in members.items()}
 
 
 def check_tasks(store: str | Path, tasks: Sequence[Task], where: str = "task list") -> SearchTables:

@@ -116,32 +116,36 @@ TASK_KINDS = {"search": (100, False), "approach": (50, True)}
 
 
 def validation_tasks(tables, count: int, seed: int, kind: str = "search") -> list[Task]:
-    """Fixed tasks on the training scans with the training objects: what every choice by validation reads.
+    """Fixed tasks with the training objects on the validation scans: what every choice by validation reads.
+
+    The scans are those of :attr:`~avos.env.tables.SearchTables.validation`: the store's held-out validation
+    split, or its training scans when it has none. Test scans are never drawn.
 
     Parameters
     ----------
     tables
-        Loaded tables holding the store's ``train`` split.
+        Loaded tables holding those scans (:func:`~avos.env.tables.load_validation_tables`).
     count
         How many tasks (``approach``: at least this many, the same number of starts for every pair).
     seed
         Fixes the draw; the same seed gives the same tasks to every run or setting compared.
     kind
-        ``search``: a random scan, training object present in it and start image per task, as training's
-        validation draws them. ``approach``: starts that show the target, as the termination and approaching
-        protocols use (:func:`make_tasks` over the training scans).
+        ``search``: a random scan, training object present in it and start image per task, drawn as training
+        draws its episodes. ``approach``: starts that show the target, as the termination and approaching
+        protocols use (:func:`make_tasks` over the validation scans).
     """
     if kind not in TASK_KINDS:
         raise AvosError(f"unknown task kind {kind!r}; use one of {', '.join(TASK_KINDS)}.")
+    split = tables.validation.split
     if kind == "approach":
-        scans = tables.split_scans("train")
+        scans = tables.split_scans(split)
         rows = {INSTANCE_IDS[name] - 1 for name in TRAINING_OBJECTS}
         pairs = sum(len(rows & set(tables.scan_targets(s, None).tolist())) for s in scans)
         if not pairs:
-            raise AvosError(f"{tables.path}: no training object is present in the training scans; no validation tasks.")
+            raise AvosError(f"{tables.path}: no training object is present in the {split} scans; no validation tasks.")
         per_pair = -(-count // pairs)
         return make_tasks(tables, scans, TRAINING_OBJECTS, per_pair, seed, target_in_view=True)
-    env = SearchEnv(tables, split="train")
+    env = SearchEnv(tables, split=split)
     env.reset(seed=seed + 10_000)
     tasks = []
     for _ in range(count):

@@ -1,10 +1,11 @@
-"""A method's declaration rule chosen on validation tasks of the training scans (`avos tune-threshold`).
+"""A method's declaration rule chosen on validation tasks (`avos tune-threshold`).
 
 The threshold baselines declare when the target's top-box confidence exceeds ``threshold``: random + threshold in
 the search protocol, the certainty threshold in the termination protocol. The agent (``ours:RUN``) declares when
 its Q-value for ``declare`` beats every other action's by ``declare_margin`` (0, the plain argmax, by default), in
 whichever protocol is asked for. A fair comparison tunes these values as the agent's config is tuned, on the
-training scans only: each candidate runs the method's protocol on the same fixed validation tasks
+validation scans only (the store's held-out validation split, or its training scans when it has none): each
+candidate runs the method's protocol on the same fixed validation tasks
 (:func:`~avos.evaluation.tasks.validation_tasks`), and the best success rate wins (on a tie the lowest threshold,
 or the margin nearest 0). Test scans are never read, so a test result cannot change the choice.
 
@@ -24,7 +25,7 @@ from pathlib import Path
 
 from avos import AvosError
 from avos.config import dump_config
-from avos.env import load_tables
+from avos.env import load_validation_tables
 from avos.evaluation.methods import MethodFactory
 from avos.evaluation.metrics import Rate
 from avos.evaluation.names import THRESHOLD_METHODS
@@ -111,12 +112,13 @@ def tune_threshold(
     on_candidate: Callable[[float, Rate], None] | None = None,
     protocol: str | None = None,
 ) -> ThresholdChoice:
-    """Evaluate ``method`` at each candidate on validation tasks of the training scans and keep the best.
+    """Evaluate ``method`` at each candidate on the validation tasks and keep the best.
 
     Parameters
     ----------
     store
-        The feature store folder (its ``train`` split is read, nothing else).
+        The feature store folder (its validation scans are read, nothing else: ``tuning.json``'s ``validation``
+        says which).
     method
         ``random-threshold`` (search protocol, search tasks), ``certainty-threshold`` (termination protocol,
         starts that show the target), or the agent ``ours:RUN`` (its declare margin, in ``protocol``).
@@ -156,7 +158,8 @@ def tune_threshold(
     kind = "search" if protocol == "search" else "approach"  # termination runs on starts that show the target
     base = baselines or BaselinesConfig()
     out = Path(out)
-    tasks = validation_tasks(load_tables(store, split="train"), count, seed, kind)
+    tables = load_validation_tables(store)
+    tasks = validation_tasks(tables, count, seed, kind)
     if not _same_tasks(out / "tasks.csv", tasks):  # the candidates found there ran other tasks: not comparable
         for folder in out.glob(f"{setting}_*"):
             shutil.rmtree(folder)
@@ -182,10 +185,11 @@ def tune_threshold(
     order = sorted(candidates, key=abs) if setting == "declare_margin" else candidates
     chosen = max(order, key=lambda t: results[t].success_rate)
     choice = ThresholdChoice(method, protocol, results, chosen, setting)
-    write_json_atomic(out / "tuning.json", {**choice.to_json(), "store": str(store), "tasks": len(tasks), "seed": seed})
-    header = (
-        f"# {method}'s {setting} chosen on {len(tasks)} validation tasks of the training scans (avos tune-threshold)\n"
-    )
+    validation = tables.validation
+    record = {**choice.to_json(), "store": str(store), "tasks": len(tasks), "seed": seed}
+    write_json_atomic(out / "tuning.json", record | {"validation": validation.to_json()})
+    scans = "held-out validation scans" if validation.held_out else "training scans (the store has no validation scans)"
+    header = f"# {method}'s {setting} chosen on {len(tasks)} validation tasks of the {scans} (avos tune-threshold)\n"
     write_text_atomic(out / "baselines.yaml", header + dump_config(base.model_copy(update={setting: chosen})))
     from avos.drawing.plots import plot_threshold_tuning
 

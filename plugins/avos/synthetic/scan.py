@@ -32,7 +32,7 @@ class ScanSpec:
     """What one scan is: which home, which arrangement, how big, how rendered."""
 
     home: int
-    arrangement: int  # 1, or 2 for the second arrangement of the same home
+    arrangement: int  # 1, or 2..9 for a further arrangement of the same home (see avos.synthetic.world)
     difficulty: str
     seed: int  # the world seed
     width: int
@@ -47,12 +47,15 @@ class ScanSpec:
 
 
 def _rngs(spec: ScanSpec) -> dict[str, np.random.Generator]:
-    """Independent random streams: per home (layout, look) and per scan (arrangement 2, lights, positions, noise)."""
+    """Independent random streams: per home (layout, look, arrangement 1) and per scan (its rearrangement, lights,
+    positions, noise). Arrangement ``k`` rearranges with the home's child stream ``k + 1``: spawning more children
+    leaves the first ones as they were, so adding arrangements changes no existing scan."""
     home = np.random.SeedSequence([spec.seed, spec.home])
-    layout, look_, arr1, arr2 = (np.random.default_rng(s) for s in home.spawn(4))
+    children = [np.random.default_rng(s) for s in home.spawn(spec.arrangement + 2)]
     scan = np.random.SeedSequence([spec.seed, spec.home, spec.arrangement])
     lights, positions, noise = (np.random.default_rng(s) for s in scan.spawn(3))
-    return dict(layout=layout, look=look_, arr1=arr1, arr2=arr2, lights=lights, positions=positions, noise=noise)
+    return dict(layout=children[0], look=children[1], arr1=children[2], rearrange=children[spec.arrangement + 1],
+                lights=lights, positions=positions, noise=noise)  # fmt: skip
 
 
 def scan_instances(rng: np.random.Generator) -> list[int]:
@@ -64,14 +67,14 @@ def scan_instances(rng: np.random.Generator) -> list[int]:
 
 
 def layout_scan(spec: ScanSpec) -> tuple[Apartment, Arrangement, dict[str, np.random.Generator]]:
-    """The apartment and this scan's arrangement (arrangement 2 is derived from arrangement 1)."""
+    """The apartment and this scan's arrangement (a further arrangement is derived from arrangement 1)."""
     r = _rngs(spec)
     apartment = make_apartment(spec.difficulty, r["layout"], spec.scale)
     instances = scan_instances(r["layout"])
     footprints = {i: look.product_design(i).footprint for i in instances}
     arrangement = arrange(apartment, instances, footprints, r["arr1"])
-    if spec.arrangement == 2:
-        arrangement = arrange(apartment, instances, footprints, r["arr2"], previous=arrangement)
+    if spec.arrangement > 1:
+        arrangement = arrange(apartment, instances, footprints, r["rearrange"], previous=arrangement)
     return apartment, arrangement, r
 
 
