@@ -33,13 +33,10 @@ def make_world_command(
     extra_train_homes: int = typer.Option(
         None, help="Further training homes of each difficulty (default: the preset's; paper-x4: 4)."
     ),
-    extra_scale: float = typer.Option(
-        None, help="Scale of the further homes' apartments (default: the preset's; smaller: fewer images)."
-    ),
 ) -> None:
     """Write a synthetic AVD-format world: scans, product images, splits (train, validation, test)."""
     console.print(f"Writing a [bold]{preset}[/] world to [bold]{out}[/]")
-    options = dict(train_arrangements=train_arrangements, extra_train_homes=extra_train_homes, extra_scale=extra_scale)
+    options = dict(train_arrangements=train_arrangements, extra_train_homes=extra_train_homes)
     n_scans = sum(len(g) for g in world_specs(resolve_preset(preset, **options), seed).values())
     with progress() as bar:
         task = bar.add_task("scans", total=n_scans, status="")

@@ -444,8 +444,14 @@ def test_world_without_splits_uses_paper_splits(tmp_path):
         ("{", "splits.json is malformed JSON"),
         (json.dumps({"train": {}}), r"the keys train, test_arrangement, test_apartment \(and optionally validation\)"),
         (
-            json.dumps({"train": {"Home_001_1": "hard"}, "validation": {"Home_001_1": "hard"}, "test_arrangement": {},
-                        "test_apartment": {}}),  # fmt: skip
+            json.dumps(
+                {
+                    "train": {"Home_001_1": "hard"},
+                    "validation": {"Home_001_1": "hard"},
+                    "test_arrangement": {},
+                    "test_apartment": {},
+                }
+            ),  # fmt: skip
             r"splits.json: scan Home_001_1 is in both the train and the validation split; a scan belongs to one",
         ),
         (

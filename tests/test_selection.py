@@ -6,7 +6,7 @@ import json
 import pytest
 import torch
 from avos import AvosError
-from avos.env import SearchVecEnv, Task, load_tables
+from avos.env import Task, load_tables, load_validation_tables
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.tasks import validation_tasks
 from avos.selection import choose_run
@@ -19,13 +19,13 @@ from tests.test_training import TINY, store  # noqa: F401  (the training store f
 torch.set_num_threads(1)
 
 
-def test_validation_tasks_lie_on_training_scans_only(store):  # noqa: F811
-    info = json.loads((store / "store.json").read_text())
-    tables = SearchVecEnv(load_tables(store), 1, split="train").tables
-    tasks = validation_tasks(tables, 200, seed=0)
-    assert {t.scan for t in tasks} <= set(info["splits"]["train"])
-    assert not {t.scan for t in tasks} & set(info["splits"]["test_arrangement"])
-    assert validation_tasks(tables, 200, seed=0) == tasks  # fixed by the seed: the same for every run
+def test_validation_tasks_lie_on_the_validation_scans_only(store):  # noqa: F811
+    tables = load_validation_tables(store)
+    assert tables.validation.held_out and tables.scans == ["Home_004_1"]
+    for kind in ("search", "approach"):
+        tasks = validation_tasks(tables, 200, seed=0, kind=kind)
+        assert {t.scan for t in tasks} == {"Home_004_1"}  # never a training or a test scan
+        assert validation_tasks(tables, 200, seed=0, kind=kind) == tasks  # fixed by the seed: the same for every run
 
 
 def test_the_choice_reads_validation_only(store, tmp_path):  # noqa: F811
@@ -57,3 +57,19 @@ def test_runs_validated_on_other_tasks_are_not_compared(store, tmp_path):  # noq
         choose_run([tmp_path / "a", tmp_path / "b"])
     with pytest.raises(AvosError, match="no summary"):
         choose_run([tmp_path])
+
+
+def test_runs_on_different_stores_are_not_compared(store, tmp_path):  # noqa: F811
+    from avos.env.synthetic import write_synthetic_store
+
+    other = write_synthetic_store(tmp_path / "other", {"train": ["Home_001_1", "Home_002_1"]})
+    train("configs/ci.yaml", store, tmp_path / "a", TINY)
+    train("configs/ci.yaml", other, tmp_path / "b", TINY)
+    with pytest.raises(AvosError, match=r"the runs validated on different scans or features \(.*/a \(validation sc"):
+        choose_run([tmp_path / "a", tmp_path / "b"])
+    # a store holding the same validation features (a larger world's, the same classifier) is compared
+    import shutil
+
+    shutil.copytree(store, tmp_path / "copy")
+    train("configs/ci.yaml", tmp_path / "copy", tmp_path / "c", TINY)
+    assert choose_run([tmp_path / "a", tmp_path / "c"])[0].run in (tmp_path / "a", tmp_path / "c")

@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import shutil
 import warnings
 from pathlib import Path
 
@@ -13,7 +14,7 @@ from avos.dataset.instances import TEST_OBJECTS, group_of, scan_name_of_image
 from avos.perception.cache import _scans_to_build
 from avos.synthetic import appearance
 from avos.synthetic.scan import ScanSpec, generate_scan
-from avos.synthetic.world import PRESETS, world_specs
+from avos.synthetic.world import PRESETS, resolve_preset, world_specs
 from typer.testing import CliRunner
 
 from avos_cli.main import app
@@ -120,7 +121,7 @@ def test_cli_world_and_stats(tiny_world_path, tmp_path):
     world = json.loads((tiny_world_path / "world.json").read_text())
     assert world["preset"] == "tiny" and world["width"] == 96
     splits = json.loads((tiny_world_path / "splits.json").read_text())
-    assert set(splits) == {"train", "test_arrangement", "test_apartment"}
+    assert list(splits) == ["train", "validation", "test_arrangement", "test_apartment"]
     tiny = PRESETS["tiny"]
     views = tiny.product_azimuths * len(tiny.product_elevations)
     assert len(list((tiny_world_path / "products" / "red_cup").glob("*.png"))) == views
@@ -162,3 +163,47 @@ def test_world_stats_without_a_complete_scan_gives_the_cache_features_error(tiny
     with pytest.raises(AvosError) as error:
         _scans_to_build(open_world(folder), None)  # what cache-features says there
     assert str(error.value) == message
+
+
+def held_out(specs: dict) -> dict:
+    return {split: specs[split] for split in ("validation", "test_arrangement", "test_apartment")}
+
+
+def test_enlarged_presets_add_training_scans_only():
+    paper, x4 = world_specs(PRESETS["paper"], 0), world_specs(PRESETS["paper-x4"], 0)
+    assert held_out(x4) == held_out(paper)  # equal specs make equal bytes (test_same_seed_gives_byte_identical_scans)
+    assert set(paper["train"]) < set(x4["train"]) and len(x4["train"]) == 4 * len(paper["train"]) == 48
+    validation = list(paper["validation"].values())
+    assert sorted(s.difficulty for s in validation) == ["hard", "hard", "medium", "medium", "simple", "simple"]
+    homes = {s.home for split in paper.values() for s in split.values()}
+    assert {s.home for s in x4["train"].values()} - homes == set(range(118, 130))  # numbered after every other home
+    assert not {s.home for s in validation if s.arrangement == 1} & {s.home for s in x4["train"].values()}
+    small = world_specs(resolve_preset("small", train_arrangements=3, extra_train_homes=2), 0)
+    assert held_out(small) == held_out(world_specs(PRESETS["small"], 0))
+    assert "Home_101_5" in small["train"] and small["train"]["Home_113_5"].scale == PRESETS["small"].scale
+    with pytest.raises(AvosError, match="--train-arrangements 8: input should be less than or equal to 7"):
+        resolve_preset("paper", train_arrangements=8)
+
+
+def test_an_enlarged_world_writes_the_presets_validation_and_test_scans_byte_for_byte(tiny_world_path, tmp_path):
+    out = tmp_path / "enlarged"
+    for scan in ("Home_101_1", "Home_102_1"):  # kept, as scans copied from a world of the same preset are
+        shutil.copytree(tiny_world_path / scan, out / scan)
+    args = ["make-world", "--preset", "tiny", "--out", str(out), "--width", "96", "--height", "54",
+            "--train-arrangements", "2", "--extra-train-homes", "1"]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    splits = json.loads((out / "splits.json").read_text())
+    # a further arrangement (4: 2 and 3 are the test's and validation's) of each home; homes after the test home 103
+    assert list(splits["train"]) == ["Home_101_1", "Home_101_4", "Home_102_1", "Home_102_4", "Home_104_1",
+                                     "Home_104_4", "Home_105_1", "Home_105_4", "Home_106_1", "Home_106_4"]  # fmt: skip
+    base = json.loads((tiny_world_path / "splits.json").read_text())
+    assert held_out(splits) == held_out(base)
+    for scan in (s for split in held_out(base).values() for s in split):
+        assert _digest(out / scan) == _digest(tiny_world_path / scan), scan
+    assert _digest(out / "Home_101_4") != _digest(tiny_world_path / "Home_101_3")  # each arrangement its own
+    # another seed in a folder holding this world's scans: refused, scan by scan, before anything is rendered
+    other = tmp_path / "other"
+    shutil.copytree(tiny_world_path / "Home_101_1", other / "Home_101_1")
+    result = CliRunner().invoke(app, ["make-world", "--preset", "tiny", "--out", str(other), "--seed", "1"])
+    assert result.exit_code == 2 and "Home_101_1: this scan was made with other settings" in result.output

@@ -34,9 +34,10 @@ def learned(curve_csv):
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     root = tmp_path_factory.mktemp("store")
-    return write_synthetic_store(
-        root / "store", {"train": ["Home_001_1", "Home_002_1"], "test_arrangement": ["Home_003_1"]}
-    )
+    return write_synthetic_store(root / "store", SPLITS)
+
+
+SPLITS = {"train": ["Home_001_1", "Home_002_1"], "validation": ["Home_004_1"], "test_arrangement": ["Home_003_1"]}
 
 
 def test_train_writes_a_run_and_keeps_the_best_seed(store, tmp_path):
@@ -210,3 +211,56 @@ def test_run_curves_are_each_runs_seed_curves_in_order(tmp_path):
         == read_curve(tmp_path / "pqn" / "seed_1" / "curve.csv")
         == [{"steps": "200", "validation_success": "0.5"}]
     )
+
+
+def test_a_run_records_its_splits_and_validates_on_the_held_out_scans_only(store, tmp_path, monkeypatch):
+    import avos.training
+
+    drawn = []
+    real = avos.training.validation_tasks
+    monkeypatch.setattr(avos.training, "validation_tasks", lambda *a, **k: drawn.extend(real(*a, **k)) or drawn)
+    summary = train("configs/ci.yaml", store, tmp_path / "run", TINY)
+    assert {t.scan for t in drawn} == {"Home_004_1"}  # neither a training nor a test scan
+    recorded = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert recorded["splits"] == SPLITS
+    assert recorded["validation"] == summary["validation"] == {"split": "validation", "held_out": True,
+                                                               "scans": ["Home_004_1"]}  # fmt: skip
+
+
+def test_a_store_without_validation_scans_validates_on_its_training_scans_and_says_so(tmp_path):
+    from avos.env import load_validation_tables
+    from avos.evaluation.tasks import validation_tasks
+
+    store = write_synthetic_store(tmp_path / "store", {"train": ["Home_001_1"], "test_arrangement": ["Home_003_1"]})
+    tables = load_validation_tables(store)
+    assert tables.scans == ["Home_001_1"] and not tables.validation.held_out
+    assert "validation on the 1 training scans: the splits have no validation scans" in tables.validation.note
+    assert {t.scan for t in validation_tasks(tables, 50, seed=0)} == {"Home_001_1"}
+    summary = train("configs/ci.yaml", store, tmp_path / "run", TINY)
+    assert summary["validation"] == {"split": "train", "held_out": False, "scans": ["Home_001_1"]}
+    result = CliRunner().invoke(app, ["train", "--resume", str(tmp_path / "run")])
+    assert result.exit_code == 0 and "the splits have no validation scans" in " ".join(result.output.split())
+
+
+def test_overlapping_splits_are_refused_when_the_store_opens_and_when_a_run_starts(tmp_path):
+    from avos.store import open_store
+
+    splits = {"train": ["Home_001_1", "Home_002_1"], "validation": ["Home_002_1"], "test_arrangement": ["Home_003_1"]}
+    store = write_synthetic_store(tmp_path / "store", splits)
+    message = "scan Home_002_1 is in both the train and the validation split; a scan belongs to one split"
+    for opening in (lambda: open_store(store), lambda: load_tables(store)):
+        with pytest.raises(AvosError, match=message) as error:
+            opening()
+        assert "\n" not in str(error.value) and str(error.value).startswith(str(store / "store.json"))
+    result = CliRunner().invoke(app, ["train", "--store", str(store), "--out", str(tmp_path / "run"),
+                                      "--config", "configs/ci.yaml"])  # fmt: skip
+    assert result.exit_code == 2 and message in " ".join(result.output.split())
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+    # a run whose store's splits changed under it is not resumed
+    good = write_synthetic_store(tmp_path / "good", SPLITS)
+    train("configs/ci.yaml", good, tmp_path / "run", TINY + ["train.total_steps=50"])
+    info = json.loads((good / "store.json").read_text())
+    info["splits"]["validation"] = {}
+    (good / "store.json").write_text(json.dumps(info))
+    with pytest.raises(AvosError, match="the run started on other splits than"):
+        train(None, None, tmp_path / "run", resume=True)

@@ -9,7 +9,7 @@ from avos import AvosError
 from avos.baselines import BaselinesConfig
 from avos.config import load_config
 from avos.dataset.instances import INSTANCE_IDS
-from avos.env import load_tables
+from avos.env import load_validation_tables
 from avos.evaluation.methods import MethodFactory
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.summary import EvaluationSummary
@@ -28,8 +28,9 @@ def test_random_threshold_is_chosen_by_its_best_validation_success(store, tmp_pa
     choice = tune_threshold(store, "random-threshold", CANDIDATES, out, count=60, repeats_random=2)
     info = json.loads((store / "store.json").read_text())
     tasks = read_tasks(out / "tasks.csv")
-    assert len(tasks) == 60 and {t.scan for t in tasks} <= set(info["splits"]["train"])
-    assert tasks == validation_tasks(load_tables(store, split="train"), 60, 0)  # the agents' validation tasks
+    assert len(tasks) == 60 and {t.scan for t in tasks} == set(info["splits"]["validation"])  # held-out scans only
+    assert tasks == validation_tasks(load_validation_tables(store), 60, 0)  # the agents' validation tasks
+    assert json.loads((out / "tuning.json").read_text())["validation"]["scans"] == ["Home_004_1"]
     # each candidate's result is its own search evaluation on those tasks, recomputed here at that threshold
     for t in CANDIDATES:
         again = evaluate_search(store, tasks, ["random-threshold"], tmp_path / f"again{t}", repeats_random=2,
@@ -58,13 +59,13 @@ def test_a_rerun_keeps_the_candidates_done_and_redoes_them_on_other_tasks(store,
     assert not candidate_folder(out, 0.9).exists()  # a candidate of the old tasks is not left to be reused
 
 
-def test_certainty_threshold_runs_termination_on_training_scan_starts_that_show_the_target(store, tmp_path):  # noqa: F811
+def test_certainty_threshold_runs_termination_on_validation_scan_starts_that_show_the_target(store, tmp_path):  # noqa: F811
     out = tmp_path / "tune"
     choice = tune_threshold(store, "certainty-threshold", (0.3, 0.6), out, count=40)
     assert choice.protocol == "termination"
-    tables = load_tables(store, split="train")
+    tables = load_validation_tables(store)
     tasks = read_tasks(out / "tasks.csv")
-    assert len(tasks) >= 40 and {t.scan for t in tasks} <= set(tables.split_scans("train"))
+    assert len(tasks) >= 40 and {t.scan for t in tasks} == set(tables.split_scans("validation"))
     for task in tasks:
         names, in_view = tables.scan_in_view(task.scan)
         assert in_view[names.index(task.start), INSTANCE_IDS[task.target] - 1]
@@ -94,7 +95,7 @@ def test_the_command_writes_the_chosen_settings(store, tmp_path):  # noqa: F811
 def test_the_report_names_the_threshold_each_evaluation_ran_at(store, tmp_path):  # noqa: F811
     from avos.report.build import build_report
 
-    tasks = validation_tasks(load_tables(store, split="train"), 10, 0)
+    tasks = validation_tasks(load_validation_tables(store), 10, 0)
     for name, methods in (("tuned", ["random", "random-threshold"]), ("plain", ["random"])):
         evaluate_search(store, tasks, methods, tmp_path / name, repeats_random=1,
                         factory=MethodFactory(BaselinesConfig(threshold=0.45)))  # fmt: skip
@@ -111,7 +112,7 @@ def test_the_report_names_the_threshold_each_evaluation_ran_at(store, tmp_path):
 def test_the_agents_declare_margin_is_tuned_in_the_protocol_asked(store, tmp_path):  # noqa: F811
     from tests.test_eval_cli import saved_agent
 
-    saved_agent(store, tmp_path / "run", tasks=validation_tasks(load_tables(store, split="train"), 5, 0))
+    saved_agent(store, tmp_path / "run", tasks=validation_tasks(load_validation_tables(store), 5, 0))
     agent = f"ours:{tmp_path / 'run'}"
     out = tmp_path / "tune"
     choice = tune_threshold(store, agent, (1e6, 0.0, -1e6), out, count=40, protocol="termination")

@@ -4,8 +4,10 @@ Every seed of a run validates on the same tasks of the store's validation scans 
 by ``train.seed``; the held-out validation split, or the training scans of a store without one) and writes its result
 to ``summary.json`` (``training_task_success``: its kept checkpoint replayed on those tasks at the end). A run's score
 is the mean of that over its seeds; the chosen run is the best score, the first given on a tie (list the simpler
-config first). Runs are only compared when they validated on the same tasks of the same store. Nothing here reads a
-test result, so evaluating on test scans cannot change a choice.
+config first). Runs are only compared when they validated on the same tasks of the same features: the same
+validation scans of stores built alike (``run.json``'s ``validation``; runs from before it: the same store). Runs on
+worlds of different sizes that share their validation scans and classifier are compared. Nothing here reads a test
+result, so evaluating on test scans cannot change a choice.
 """
 
 from __future__ import annotations
@@ -28,8 +30,7 @@ class RunValidation:
     kept_seed: int
     validation_tasks: int
     validation_seed: int
-    store: str | None  # the store trained and validated on (None: a run that recorded none)
-    validation_split: str  # train or validation (:func:`avos.dataset.splits.validation_of`)
+    validation: dict  # run.json's: split, scans, features_sha256 (a run from before it: its store)
 
     @property
     def mean(self) -> float:
@@ -48,9 +49,9 @@ def run_validation(run: Path) -> RunValidation:
     cfg = load_config(TrainConfig, run / "config.yaml")
     seeds = {int(r["seed"]): float(r["training_task_success"]) for r in summary["seeds"]}
     recorded = json.loads((run / "run.json").read_text()) if (run / "run.json").is_file() else {}
-    split = recorded.get("validation", {}).get("split", "train")  # runs from before held-out validation: train
+    validation = recorded.get("validation", {"split": "train", "store": recorded.get("store")})
     return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed,
-                         recorded.get("store"), split)  # fmt: skip
+                         validation)  # fmt: skip
 
 
 def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]]:
@@ -60,7 +61,7 @@ def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]
     ------
     AvosError
         When the runs validated on different task sets (another ``train.validation_tasks`` or ``train.seed``, or
-        another store): their scores would not be comparable.
+        other validation features): their scores would not be comparable.
     """
     if not runs:
         raise AvosError("no runs to choose from; give run folders written by `avos train`.")
@@ -70,10 +71,9 @@ def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]
         listed = ", ".join(f"{r.run} ({r.validation_tasks} tasks, train.seed {r.validation_seed})" for r in results)
         raise AvosError(f"the runs validated on different tasks ({listed}); train them with the same "
                         "train.validation_tasks and train.seed.")  # fmt: skip
-    stores = {(r.store, r.validation_split) for r in results}
-    if len(stores) > 1:
-        listed = ", ".join(f"{r.run} ({r.store}, {r.validation_split} scans)" for r in results)
-        raise AvosError(f"the runs trained on different stores or validated on different scans ({listed}); "
-                        "train them on the same store.")  # fmt: skip
+    if len({json.dumps(r.validation, sort_keys=True) for r in results}) > 1:
+        listed = ", ".join(f"{r.run} ({r.validation['split']} scans)" for r in results)
+        raise AvosError(f"the runs validated on different scans or features ({listed}, see each run.json's "
+                        "validation); train them on one store, or on stores sharing its validation scans.")  # fmt: skip
     best = max(results, key=lambda r: r.mean)  # max keeps the first of equals
     return best, results

@@ -282,6 +282,15 @@ class FeatureStore:
     def scan_names(self) -> list[str]:
         return sorted(p.name for p in self.path.iterdir() if (p / "manifest.json").is_file())
 
+    def features_sha256(self, scans: Sequence[str]) -> str:
+        """SHA-256 of the scans' array checksums (their manifests'): equal in two stores holding the same features
+        of these scans, whatever else the stores hold."""
+        digest = hashlib.sha256()
+        for scan in scans:
+            arrays = read_manifest(self.path / scan)["arrays"]
+            digest.update(json.dumps([scan, {name: entry["sha256"] for name, entry in arrays.items()}]).encode())
+        return digest.hexdigest()
+
     def scan(self, name: str, verify: bool = True) -> ScanFeatures:
         if not (self.path / name).is_dir():
             raise AvosError(f"{self.path}: no scan {name!r} in this store; {RERUN} for it.")

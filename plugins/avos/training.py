@@ -566,7 +566,8 @@ def train(
     cpus, gpus = seed_resources(cfg, executor, ray_address)
     opened = open_store(store)  # refuses a folder that is no store, or splits that share a scan, before any work
     splits = {split: list(scans) for split, scans in opened.splits.items()}
-    validation = validation_of(opened.splits).to_json()
+    held = validation_of(opened.splits)
+    validation = held.to_json() | {"features_sha256": opened.features_sha256(held.scans)}  # what choose compares
     if resume and recorded.get("splits", splits) != splits:
         raise AvosError(f"{out / 'run.json'}: the run started on other splits than {opened.path / 'store.json'} holds "
                         "now; resume it on the store it started on, or start a new run.")  # fmt: skip

@@ -39,7 +39,6 @@ class WorldPreset(Strict):
     validation_apartment: list[str] = []  # difficulty of each new validation home
     train_arrangements: int = Field(1, ge=1, le=LAST_ARRANGEMENT - FIRST_EXTRA_ARRANGEMENT + 2)  # per home
     extra_train_homes: int = Field(0, ge=0)  # further training homes of each difficulty
-    extra_scale: float | None = Field(None, gt=0)  # the further homes' scale (None: `scale`); smaller is cheaper
     width: int = 480
     height: int = 270
     scale: float = 1.0
@@ -96,7 +95,7 @@ FIRST_HOME = 101  # synthetic homes are numbered from 101, apart from real AVD's
 def world_specs(preset: WorldPreset, seed: int) -> dict[str, dict[str, ScanSpec]]:
     """Split name → {scan name: spec} for a preset and seed (the splits of :mod:`avos.dataset.splits`)."""
 
-    def spec(home: int, arrangement: int, difficulty: str, scale: float = preset.scale) -> ScanSpec:
+    def spec(home: int, arrangement: int, difficulty: str) -> ScanSpec:
         return ScanSpec(
             home=home,
             arrangement=arrangement,
@@ -104,7 +103,7 @@ def world_specs(preset: WorldPreset, seed: int) -> dict[str, dict[str, ScanSpec]
             seed=seed,
             width=preset.width,
             height=preset.height,
-            scale=scale,
+            scale=preset.scale,
             spacing=preset.spacing[difficulty],
             min_pixels=preset.min_pixels,
         )
@@ -114,9 +113,8 @@ def world_specs(preset: WorldPreset, seed: int) -> dict[str, dict[str, ScanSpec]
     first = FIRST_HOME + len(homes) + len(test_homes)
     validation_homes = [spec(first + i, 1, d) for i, d in enumerate(preset.validation_apartment)]
     first += len(validation_homes)
-    extra_scale = preset.extra_scale or preset.scale
     rounds = range(len(DIFFICULTIES) * preset.extra_train_homes)
-    extra_homes = [spec(first + i, 1, DIFFICULTIES[i % len(DIFFICULTIES)], extra_scale) for i in rounds]
+    extra_homes = [spec(first + i, 1, DIFFICULTIES[i % len(DIFFICULTIES)]) for i in rounds]
     last = FIRST_EXTRA_ARRANGEMENT + preset.train_arrangements - 2  # the further arrangements: 4 .. last
     train = [
         replace(home, arrangement=k)
@@ -166,7 +164,6 @@ def make_world(
     *,
     train_arrangements: int | None = None,
     extra_train_homes: int | None = None,
-    extra_scale: float | None = None,
 ) -> dict[str, dict[str, str]]:
     """Write a synthetic AVD-format world into ``out``; scans already there are kept (resume).
 
@@ -186,9 +183,9 @@ def make_world(
         Called with each finished scan's summary (for progress bars).
     executor, ray_address
         Local worker processes or Ray tasks (:func:`avos.parallel.run_units`); the same bytes either way.
-    train_arrangements, extra_train_homes, extra_scale
-        Override the preset's (:class:`WorldPreset`): arrangements trained on per training home (at most 7),
-        further training homes of each difficulty, and those homes' scale. They only add training scans: the
+    train_arrangements, extra_train_homes
+        Override the preset's (:class:`WorldPreset`): arrangements trained on per training home (at most 7) and
+        further training homes of each difficulty, at the preset's size. They only add training scans: the
         validation and test scans stay byte-identical to the preset's.
 
     Returns
@@ -203,7 +200,7 @@ def make_world(
         other settings (one copied from another world, say).
     """
     chosen = resolve_preset(preset, width=width, height=height, train_arrangements=train_arrangements,
-                            extra_train_homes=extra_train_homes, extra_scale=extra_scale)  # fmt: skip
+                            extra_train_homes=extra_train_homes)  # fmt: skip
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise AvosError(f"{out}: exists and is not a folder; choose another --out.")
