@@ -35,7 +35,7 @@ class Profile:
     search_starts: int  # starts per (test scan, test object) for the search and exploration tasks
     approach_starts: int
     repeats: int  # runs of each task for random methods
-    validation_tasks: int  # training-scan tasks on which the threshold baselines' thresholds are chosen
+    validation_tasks: int  # validation tasks on which the threshold baselines' thresholds are chosen
 
 
 PROFILES = {
@@ -104,7 +104,7 @@ def demo_stages(
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))
     # the threshold baselines' thresholds, then the agent's declare margin beside them (one file for the protocol's
-    # evaluations), chosen on training-scan tasks as the agent's checkpoints are
+    # evaluations), chosen on the validation scans as the agent's checkpoints are
     thresholds = {}
     for p in stores:
         for method, protocol in (("random-threshold", "search"), ("certainty-threshold", "termination")):

@@ -44,7 +44,7 @@ def test_learning_curves(tmp_path, legends):
         {"steps": "200", "validation_success": "0.5", "train_success": "0.3", "minutes": "", "note": ""},
     ]
     plot_learning_curve(rows, tmp_path / "curve.png")
-    assert legends["curve.png"] == ["validation (greedy, training scans)", "training episodes (ε-greedy)"]
+    assert legends["curve.png"] == ["validation (greedy)", "training episodes (ε-greedy)"]
     runs = [("pqn", {"seed 0": rows, "seed 1": rows}), ("drqn", {"seed 0": rows})]
     plot_validation_curves(runs, tmp_path / "all.png", x="minutes")  # an empty minute is a gap, not an error
     assert legends["all.png"] == ["pqn seed 0", "pqn seed 1", "drqn seed 0"]

@@ -1,4 +1,4 @@
-"""Choosing by validation alone: the validation tasks lie on training scans only, and `avos choose` picks the same
+"""Choosing by validation alone: the validation tasks lie on the validation scans only, and `avos choose` picks the same
 run whatever the test results say."""
 
 import json

@@ -1,4 +1,4 @@
-"""A baseline's threshold chosen on validation tasks of the training scans (`avos tune-threshold`)."""
+"""A baseline's threshold chosen on validation tasks of the validation scans (`avos tune-threshold`)."""
 
 import csv
 import json

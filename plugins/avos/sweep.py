@@ -5,7 +5,7 @@ Optuna's TPE sampler proposes settings, a median pruner stops a trial whose vali
 of the finished trials' at the same step, and every trial lives in the study's database. Each trial is an ordinary
 `avos train` run (one seed) in ``SWEEP/trials/NNNN/`` with its resolved ``config.yaml``. Trial 0 is the config as
 given, so the sweep always shows where it started. A trial's value is its kept checkpoint's success on the
-validation tasks of the training scans (as `avos choose` reads it); test scans are never read.
+validation tasks of the validation scans (as `avos choose` reads it); test scans are never read.
 
 The sweep folder holds ``study.db`` (the study), ``trials/`` and ``best.yaml`` (the best trial's config, usable
 with ``avos train --config``). The same command run again goes on: finished (complete or pruned) trials are kept,
@@ -235,7 +235,7 @@ def write_best(study: optuna.Study, out: Path) -> FrozenTrial | None:
     if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         return None
     best = study.best_trial
-    head = f"# avos sweep {out}: trial {best.number}, validation success {best.value:.4f} (training scans)\n"
+    head = f"# avos sweep {out}: trial {best.number}, validation success {best.value:.4f}\n"
     write_text_atomic(out / BEST_FILE, head + (trial_dir(out, best.number) / "config.yaml").read_text())
     return best
 

@@ -104,7 +104,7 @@ def plot_learning_curve(rows: Sequence[Mapping[str, str]], png: Path) -> None:
     plt = pyplot()
     steps = [int(r["steps"]) for r in rows]
     fig, ax = plt.subplots(figsize=(5.5, 3.4))
-    for column, label in (("validation_success", "validation (greedy, training scans)"),
+    for column, label in (("validation_success", "validation (greedy)"),
                           ("train_success", "training episodes (ε-greedy)")):  # fmt: skip
         ax.plot(steps, [float(r[column]) for r in rows], marker="o", markersize=3, label=label)
     ax.set(xlabel="environment steps", ylabel="success rate", ylim=(0, 1))
@@ -139,7 +139,7 @@ def plot_validation_curves(
             ax.plot(xs, [float(r["validation_success"]) for r in rows], color=f"C{k}", marker="o", markersize=2,
                     alpha=0.85, label=f"{run} {seed}")  # fmt: skip
     xlabel = "wall-clock minutes (validation included)" if x == "minutes" else "environment steps"
-    ax.set(xlabel=xlabel, ylabel="validation success (greedy, training scans)", ylim=(0, 1))
+    ax.set(xlabel=xlabel, ylabel="validation success (greedy)", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     save_figure(fig, png)
@@ -162,7 +162,7 @@ def plot_sweep_history(
     if given is not None:
         ax.axhline(given, color="0.4", linestyle=":", label="trial 0: the config as given")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set(xlabel="trial", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.set(xlabel="trial", ylabel="validation success", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path)
@@ -182,7 +182,7 @@ def plot_sweep_curves(
         else:
             ax.plot(steps, success, color=pyplot().cm.tab20(number % 20), linewidth=1.2, label=f"trial {number}")
     ax.plot([], [], color="0.6", linestyle="--", label="pruned trials")
-    ax.set(xlabel="environment steps", ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.set(xlabel="environment steps", ylabel="validation success", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     save_figure(fig, path)
@@ -203,7 +203,7 @@ def plot_threshold_tuning(
     ax.fill_between(t, low, high, color="C0", alpha=0.2, label="95% interval")
     ax.plot(t, success, "o-", color="C0", label=method)
     ax.axvline(chosen, color="C3", linestyle=":", label=f"chosen: {chosen:g}")
-    ax.set(xlabel=setting.replace("_", " "), ylabel="validation success (training scans)", ylim=(0, 1))
+    ax.set(xlabel=setting.replace("_", " "), ylabel="validation success", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path)

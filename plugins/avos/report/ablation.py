@@ -4,7 +4,8 @@ Where two or more runs were evaluated with their seeds (``ours:RUN/seed_*``) on 
 gets a row: the settings in which its ``config.yaml`` differs from the other runs', its validation success (the
 mean over seeds that ``avos choose`` ranks by, and each seed's), and for every cell of Tables I, III and IV (Table
 II splits Table I by difficulty) the mean over seeds with its 95% bootstrap interval. Validation comes from the
-training scans only; the test columns show what a choice made there gives.
+validation scans only (held out, or the training scans of a store without them); the test columns show what a
+choice made there gives.
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ def ablation_tables(cells: Sequence[SeedCell]) -> list[Table]:
             rows.append([Cell(str(run)), Cell(settings[run]), _validation(run), *tests])
         tables.append(Table(
             key=f"ablation-{proposals}",
-            title=f"Ablation, {proposal_label(proposals)}: each run over its seeds. Validation (training scans): the "
+            title=f"Ablation, {proposal_label(proposals)}: each run over its seeds. Validation: the "
                   "mean over seeds, then each seed; test cells: the mean over seeds with its 95% bootstrap interval "
                   "over seeds and tasks.",
             columns=["Run", "Settings that differ", "Validation success", *names],

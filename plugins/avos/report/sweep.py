@@ -64,7 +64,7 @@ def trials_table(study: optuna.Study, out: Path) -> Table:
         settings = (_setting(t.params[k]) if k in t.params else "–" for k in keys)
         cells = [str(t.number), STATES[t.state], value, last.get("steps", "–"), last.get("minutes", "–"), *settings]
         rows.append([Cell(c, bold=is_best) for c in cells])
-    title = f"Trials of {study.study_name} (value: validation success on training-scan tasks; the best in bold)"
+    title = f"Trials of {study.study_name} (value: validation success; the best in bold)"
     return Table("trials", title, ["trial", "state", "value", "env steps", "minutes", *keys], rows, lead=2)
 
 
@@ -134,7 +134,7 @@ def build_sweep_report(sweep: str | Path) -> SweepReport:
     chosen = (f"The best trial is {best.number} (validation success {best.value:.3f}); its config is "
               f"{sweep / BEST_FILE}." if best else "No trial has completed yet.")  # fmt: skip
     intro = (f"Study {study.study_name}: {summary}. Trial 0 is the config as given. {chosen} Values are "
-             "validation success on tasks of the training scans; no test scan is read.")  # fmt: skip
+             "validation success on the validation tasks; no test scan is read.")  # fmt: skip
     blocks = [
         Block("h1", f"avos sweep: {sweep}"),
         Block("p", intro),
