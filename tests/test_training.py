@@ -223,8 +223,9 @@ def test_a_run_records_its_splits_and_validates_on_the_held_out_scans_only(store
     assert {t.scan for t in drawn} == {"Home_004_1"}  # neither a training nor a test scan
     recorded = json.loads((tmp_path / "run" / "run.json").read_text())
     assert recorded["splits"] == SPLITS
-    assert recorded["validation"] == summary["validation"] == {"split": "validation", "held_out": True,
-                                                               "scans": ["Home_004_1"]}  # fmt: skip
+    assert recorded["validation"] == summary["validation"]
+    held = {"split": "validation", "held_out": True, "scans": ["Home_004_1"]}
+    assert {k: recorded["validation"][k] for k in held} == held and len(recorded["validation"]["features_sha256"]) == 64
 
 
 def test_a_store_without_validation_scans_validates_on_its_training_scans_and_says_so(tmp_path):
@@ -237,7 +238,8 @@ def test_a_store_without_validation_scans_validates_on_its_training_scans_and_sa
     assert "validation on the 1 training scans: the splits have no validation scans" in tables.validation.note
     assert {t.scan for t in validation_tasks(tables, 50, seed=0)} == {"Home_001_1"}
     summary = train("configs/ci.yaml", store, tmp_path / "run", TINY)
-    assert summary["validation"] == {"split": "train", "held_out": False, "scans": ["Home_001_1"]}
+    fallback = {"split": "train", "held_out": False, "scans": ["Home_001_1"]}
+    assert {k: summary["validation"][k] for k in fallback} == fallback
     result = CliRunner().invoke(app, ["train", "--resume", str(tmp_path / "run")])
     assert result.exit_code == 0 and "the splits have no validation scans" in " ".join(result.output.split())
 
