@@ -115,12 +115,8 @@ def world_specs(preset: WorldPreset, seed: int) -> dict[str, dict[str, ScanSpec]
     first += len(validation_homes)
     rounds = range(len(DIFFICULTIES) * preset.extra_train_homes)
     extra_homes = [spec(first + i, 1, DIFFICULTIES[i % len(DIFFICULTIES)]) for i in rounds]
-    last = FIRST_EXTRA_ARRANGEMENT + preset.train_arrangements - 2  # the further arrangements: 4 .. last
-    train = [
-        replace(home, arrangement=k)
-        for home in homes + extra_homes
-        for k in (1, *range(FIRST_EXTRA_ARRANGEMENT, last + 1))
-    ]
+    further = range(FIRST_EXTRA_ARRANGEMENT, FIRST_EXTRA_ARRANGEMENT + preset.train_arrangements - 1)
+    train = [replace(home, arrangement=k) for home in homes + extra_homes for k in (1, *further)]
     splits = {
         TRAIN: train,
         VALIDATION: [replace(homes[i], arrangement=VALIDATION_ARRANGEMENT) for i in preset.validation_arrangement]
