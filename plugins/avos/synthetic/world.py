@@ -38,7 +38,7 @@ class WorldPreset(Strict):
     validation_arrangement: list[int] = []  # indices into `train` whose third arrangement is a validation scan
     validation_apartment: list[str] = []  # difficulty of each new validation home
     train_arrangements: int = Field(1, ge=1, le=LAST_ARRANGEMENT - FIRST_EXTRA_ARRANGEMENT + 2)  # per home
-    extra_train_homes: int = Field(0, ge=0)  # further training homes of each difficulty
+    extra_train_homes: int = Field(0, ge=0, le=250)  # further training homes of each difficulty (homes end at 999)
     width: int = 480
     height: int = 270
     scale: float = 1.0
