@@ -250,7 +250,12 @@ def test_overlapping_splits_are_refused_when_the_store_opens_and_when_a_run_star
     splits = {"train": ["Home_001_1", "Home_002_1"], "validation": ["Home_002_1"], "test_arrangement": ["Home_003_1"]}
     store = write_synthetic_store(tmp_path / "store", splits)
     message = "scan Home_002_1 is in both the train and the validation split; a scan belongs to one split"
-    for opening in (lambda: open_store(store), lambda: load_tables(store)):
+    from avos.env import Task
+    from avos.evaluation.search import evaluate_search
+
+    tasks = [Task("Home_003_1", "red_cup", "none.jpg")]  # refused before the start image is looked up
+    evaluation = lambda: evaluate_search(store, tasks, ["random"], tmp_path / "eval")  # noqa: E731
+    for opening in (lambda: open_store(store), lambda: load_tables(store), evaluation):
         with pytest.raises(AvosError, match=message) as error:
             opening()
         assert "\n" not in str(error.value) and str(error.value).startswith(str(store / "store.json"))
