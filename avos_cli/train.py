@@ -92,7 +92,7 @@ def choose_command(
     numbers = sorted({k for r in results for k in r.seeds})
     first = results[0]
     table = number_table(
-        f"validation success ({first.validation_tasks} tasks of the {first.validation_split} scans, "
+        f"validation success ({first.validation_tasks} tasks of the {first.validation['split']} scans, "
         f"train.seed {first.validation_seed})",
         ("run", *(f"seed {k}" for k in numbers), "mean", "kept seed", "chosen"),
     )
