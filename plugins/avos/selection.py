@@ -1,10 +1,13 @@
 """Choosing among training runs (configs) by validation alone (`avos choose`).
 
-Every seed of a run validates on the same tasks of the training scans (``train.validation_tasks``, fixed by
-``train.seed``) and writes its result to ``summary.json`` (``training_task_success``: its kept checkpoint replayed on
-those tasks at the end). A run's score is the mean of that over its seeds; the chosen run is the best score, the
-first given on a tie (list the simpler config first). Nothing here reads a test result, so evaluating on test scans
-cannot change a choice.
+Every seed of a run validates on the same tasks of the store's validation scans (``train.validation_tasks``, fixed
+by ``train.seed``; the held-out validation split, or the training scans of a store without one) and writes its result
+to ``summary.json`` (``training_task_success``: its kept checkpoint replayed on those tasks at the end). A run's score
+is the mean of that over its seeds; the chosen run is the best score, the first given on a tie (list the simpler
+config first). Runs are only compared when they validated on the same tasks of the same features: the same
+validation scans of stores built alike (``run.json``'s ``validation``; runs from before it: the same store). Runs on
+worlds of different sizes that share their validation scans and classifier are compared. Nothing here reads a test
+result, so evaluating on test scans cannot change a choice.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ class RunValidation:
     kept_seed: int
     validation_tasks: int
     validation_seed: int
-    store: str | None = None  # the feature store it trained and validated on (run.json; None: not recorded)
+    validation: dict  # run.json's: split, scans, features_sha256 (a run from before it: its store)
 
     @property
     def mean(self) -> float:
@@ -45,9 +48,10 @@ def run_validation(run: Path) -> RunValidation:
     summary = json.loads(path.read_text())
     cfg = load_config(TrainConfig, run / "config.yaml")
     seeds = {int(r["seed"]): float(r["training_task_success"]) for r in summary["seeds"]}
-    recorded = run / "run.json"
-    store = json.loads(recorded.read_text()).get("store") if recorded.is_file() else None
-    return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed, store)
+    recorded = json.loads((run / "run.json").read_text()) if (run / "run.json").is_file() else {}
+    validation = recorded.get("validation", {"split": "train", "store": recorded.get("store")})
+    return RunValidation(run, seeds, int(summary["kept_seed"]), cfg.train.validation_tasks, cfg.train.seed,
+                         validation)  # fmt: skip
 
 
 def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]]:
@@ -56,20 +60,20 @@ def choose_run(runs: Sequence[Path]) -> tuple[RunValidation, list[RunValidation]
     Raises
     ------
     AvosError
-        When the runs trained on different feature stores, or validated on different task sets (another
-        ``train.validation_tasks`` or ``train.seed``): their scores would not be comparable.
+        When the runs validated on different task sets (another ``train.validation_tasks`` or ``train.seed``, or
+        other validation features): their scores would not be comparable.
     """
     if not runs:
         raise AvosError("no runs to choose from; give run folders written by `avos train`.")
     results = [run_validation(r) for r in runs]
-    stores = {r.store for r in results}
-    if len(stores) > 1:
-        listed = ", ".join(f"{r.run} ({r.store or 'no store recorded in run.json'})" for r in results)
-        raise AvosError(f"the runs trained on different feature stores ({listed}); choose among runs of one store.")
     sets = {(r.validation_tasks, r.validation_seed) for r in results}
     if len(sets) > 1:
         listed = ", ".join(f"{r.run} ({r.validation_tasks} tasks, train.seed {r.validation_seed})" for r in results)
         raise AvosError(f"the runs validated on different tasks ({listed}); train them with the same "
                         "train.validation_tasks and train.seed.")  # fmt: skip
+    if len({json.dumps(r.validation, sort_keys=True) for r in results}) > 1:
+        listed = ", ".join(f"{r.run} ({r.validation['split']} scans)" for r in results)
+        raise AvosError(f"the runs validated on different scans or features ({listed}, see each run.json's "
+                        "validation); train them on one store, or on stores sharing its validation scans.")  # fmt: skip
     best = max(results, key=lambda r: r.mean)  # max keeps the first of equals
     return best, results

@@ -34,6 +34,7 @@ import numpy as np
 
 from avos import AvosError
 from avos.dataset.instances import INSTANCE_NAMES, target_rows
+from avos.dataset.splits import check_disjoint
 from avos.fileio import atomic_path, write_json_atomic
 
 SCHEMA_VERSION = 2  # 2: manifests list the scan's present instances (``present_instances``)
@@ -276,11 +277,20 @@ class FeatureStore:
 
     @property
     def splits(self) -> dict[str, dict[str, str]]:
-        """Split name → {scan: difficulty}, as in the world's ``splits.json``."""
+        """Split name → {scan: difficulty}, as in the world's ``splits.json`` (disjoint: checked on opening)."""
         return self.info["splits"]
 
     def scan_names(self) -> list[str]:
         return sorted(p.name for p in self.path.iterdir() if (p / "manifest.json").is_file())
+
+    def features_sha256(self, scans: Sequence[str]) -> str:
+        """SHA-256 of the scans' array checksums (their manifests'): equal in two stores holding the same features
+        of these scans, whatever else the stores hold."""
+        digest = hashlib.sha256()
+        for scan in scans:
+            arrays = read_manifest(self.path / scan)["arrays"]
+            digest.update(json.dumps([scan, {name: entry["sha256"] for name, entry in arrays.items()}]).encode())
+        return digest.hexdigest()
 
     def scan(self, name: str, verify: bool = True) -> ScanFeatures:
         if not (self.path / name).is_dir():
@@ -294,7 +304,8 @@ def write_store_info(store_dir: str | Path, info: dict) -> None:
 
 
 def open_store(store_dir: str | Path, proposals: str | None = None) -> FeatureStore:
-    """Open a feature store folder; refuse one of another schema version or proposal type."""
+    """Open a feature store folder; refuse one of another schema version or proposal type, or whose splits share a
+    scan (:func:`avos.dataset.splits.check_disjoint`)."""
     store_dir = Path(store_dir)
     path = store_dir / "store.json"
     if not path.is_file():
@@ -307,4 +318,5 @@ def open_store(store_dir: str | Path, proposals: str | None = None) -> FeatureSt
         raise AvosError(f"{path}: schema version {info.get('schema_version')} is not {SCHEMA_VERSION}; {RERUN}.")
     if proposals is not None and info.get("proposals") != proposals:
         raise AvosError(f"{path}: built with proposals={info.get('proposals')!r}, not {proposals!r}; {RERUN}.")
+    check_disjoint(info.get("splits", {}), path)
     return FeatureStore(path=store_dir, info=info)
