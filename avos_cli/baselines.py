@@ -49,14 +49,16 @@ def tune_threshold_command(
     store: Path = typer.Option(..., help="Feature store (`avos cache-features` output); only its training scans run."),
     method: str = typer.Option(
         "random-threshold",
-        help="random-threshold (search protocol) | certainty-threshold (termination protocol) | ours:RUN (the "
-        "agent's declare margin, in --protocol).",
+        help="random-threshold (search protocol) | certainty-threshold (termination protocol) | bayesian (the "
+        "planner's declaration mass, in --protocol) | ours:RUN (the agent's declare margin, in --protocol).",
     ),
-    protocol: str = typer.Option(None, help="search | termination: where the agent's margin is tuned."),
+    protocol: str = typer.Option(
+        None, help="search | termination: where the planner's mass or the agent's margin is tuned."
+    ),
     thresholds: str = typer.Option(
         None,
-        help="Candidates, comma-separated (default: 0.1,...,0.9 for a threshold; -20,-10,-5,-2.5,0,2.5,5,10,20 for "
-        "the agent's declare margin, in reward units).",
+        help="Candidates, comma-separated (default: 0.1,...,0.9 for a threshold; 0.2,0.3,0.4,0.5,0.6,0.8 for the "
+        "planner's declaration mass; -20,-10,-5,-2.5,0,2.5,5,10,20 for the agent's declare margin, in reward units).",
     ),
     out: Path = typer.Option(..., help="Output folder: baselines.yaml (the chosen value), tuning.json, tuning.png."),
     tasks: int = typer.Option(1000, min=1, help="Validation tasks on the training scans."),
@@ -70,16 +72,17 @@ def tune_threshold_command(
     ),
     set_: list[str] = typer.Option(None, "--set", help="Override a baselines setting, e.g. --set rotating_turns=5."),
 ) -> None:
-    """Choose a threshold baseline's threshold, or the agent's declare margin, on validation tasks of the training
-    scans (never the test scans); pass OUT/baselines.yaml to `avos eval --baselines-config`."""
+    """Choose a threshold baseline's threshold, the Bayesian planner's declaration mass or the agent's declare
+    margin on validation tasks of the training scans (never the test scans); pass OUT/baselines.yaml to `avos eval
+    --baselines-config`."""
     from avos.baselines import BaselinesConfig
     from avos.config import load_config
-    from avos.evaluation.tuning import tune_threshold, tuned_setting
+    from avos.evaluation.tuning import tune_threshold, tuned_setting, tuning_candidates
 
     setting, protocol = tuned_setting(method, protocol)
-    label = setting.replace("_", " ")
+    candidates = tuning_candidates(setting, None if thresholds is None else _thresholds(thresholds))
+    label = setting.rpartition(".")[2].replace("_", " ")  # bayesian.declare_mass: "declare mass"
     console.print(f"Tuning {method}'s {label} ({protocol} protocol) on {tasks} validation tasks into [bold]{out}[/]")
-    candidates = None if thresholds is None else _thresholds(thresholds)
     table = number_table(f"{method}, validation (training scans)", (label, "episodes", "success", "95% CI"))
 
     def show(value, rate) -> None:

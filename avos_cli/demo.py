@@ -103,18 +103,23 @@ def demo_stages(
         stages.append(("train-" + p, args + [a for s in settings for a in ("--set", s)] + ray, runs[p]))
     aic = out / "aic.npz"
     stages.append(("aic", ["train-aic", "--store", str(stores["ss"]), "--out", str(aic)], aic))
-    # the threshold baselines' thresholds, then the agent's declare margin beside them (one file for the protocol's
-    # evaluations), chosen on training-scan tasks as the agent's checkpoints are
+    # the threshold baselines' thresholds, then the agent's declare margin beside them, then in the search protocol
+    # the Bayesian planner's declaration mass (one file for the protocol's evaluations), chosen on training-scan tasks
+    # as the agent's checkpoints are
     thresholds = {}
     for p in stores:
+        tune = ["tune-threshold", "--store", str(stores[p]), "--tasks", str(profile.validation_tasks), *common]
         for method, protocol in (("random-threshold", "search"), ("certainty-threshold", "termination")):
             baseline, agent = out / "thresholds" / f"{method}-{p}", out / "thresholds" / f"ours-{protocol}-{p}"
-            tune = ["tune-threshold", "--store", str(stores[p]), "--tasks", str(profile.validation_tasks), *common]
             stages.append((f"threshold-{protocol}-{p}", tune + ["--method", method, "--out", str(baseline)], baseline))
             margin = ["--method", f"ours:{runs[p]}", "--protocol", protocol, "--out", str(agent)]
             margin += ["--baselines-config", str(baseline / "baselines.yaml")]
             stages.append((f"margin-{protocol}-{p}", tune + margin, agent))
             thresholds[protocol, p] = ["--baselines-config", str(agent / "baselines.yaml")]
+        planner = out / "thresholds" / f"bayesian-search-{p}"
+        mass = ["--method", "bayesian", "--protocol", "search", "--out", str(planner), *thresholds["search", p]]
+        stages.append((f"mass-search-{p}", tune + mass, planner))
+        thresholds["search", p] = ["--baselines-config", str(planner / "baselines.yaml")]
     for p in stores:
         folder = evals / f"search-{p}"
         methods = _methods([f"ours:{runs[p]}", "random", "random-threshold", "bayesian"])

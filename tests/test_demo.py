@@ -76,7 +76,7 @@ def test_the_full_demo_trains_each_proposal_type_with_the_config_validation_kept
     assert load_config(TrainConfig, configs["gt"]).net.lstm_hidden == 256  # the file the demo names loads
 
 
-def test_each_evaluation_reads_the_agents_margin_tuned_after_its_baselines_threshold(tmp_path):
+def test_each_evaluation_reads_the_tunings_chained_after_its_baselines_threshold(tmp_path):
     stages = demo_stages(tmp_path, True, 0, 2)
     order = [name for name, _, _ in stages]
     args = {name: a for name, a, _ in stages}
@@ -94,4 +94,14 @@ def test_each_evaluation_reads_the_agents_margin_tuned_after_its_baselines_thres
         assert order.index(threshold) < order.index(margin) < order.index(name)
         assert value(margin, "--method") == f"ours:{tmp_path / 'runs' / p}" and value(margin, "--protocol") == protocol
         assert value(margin, "--baselines-config") == str(products[threshold] / "baselines.yaml")
-        assert value(name, "--baselines-config") == str(products[margin] / "baselines.yaml")
+        last = margin
+        if protocol == "search":  # the planner's declaration mass last, on the thresholds' validation tasks
+            last = f"mass-search-{p}"
+            assert order.index(margin) < order.index(last) < order.index(name)
+            assert value(last, "--method") == "bayesian" and value(last, "--protocol") == "search"
+            assert value(last, "--baselines-config") == str(products[margin] / "baselines.yaml")
+            assert [value(last, f) for f in ("--store", "--tasks", "--seed")] == [
+                value(threshold, f) for f in ("--store", "--tasks", "--seed")
+            ]
+        assert value(name, "--baselines-config") == str(products[last] / "baselines.yaml")
+    assert not any(n.startswith("mass-termination") for n in order)  # Table IV's planner keeps the paper's mass

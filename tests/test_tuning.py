@@ -1,23 +1,30 @@
-"""A baseline's threshold chosen on validation tasks of the training scans (`avos tune-threshold`)."""
+"""A baseline's threshold, the Bayesian planner's declaration mass and the agent's declare margin chosen on validation
+tasks (`avos tune-threshold`)."""
 
 import csv
 import json
+import shutil
 
 import numpy as np
 import pytest
 from avos import AvosError
 from avos.baselines import BaselinesConfig
+from avos.baselines.base import BayesianConfig
 from avos.config import load_config
 from avos.dataset.instances import INSTANCE_IDS
 from avos.env import load_tables
 from avos.evaluation.methods import MethodFactory
+from avos.evaluation.metrics import Rate
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.summary import EvaluationSummary
 from avos.evaluation.tasks import read_tasks, validation_tasks
-from avos.evaluation.tuning import candidate_folder, tune_threshold
+from avos.evaluation.tuning import candidate_folder, choose, tune_threshold
+from avos.fileio import write_json_atomic
+from avos.store import ARRAY_DTYPES, open_store, write_scan_features
 from typer.testing import CliRunner
 
 from avos_cli.main import app
+from tests.test_baselines_bayesian import store_dir  # noqa: F401  (the tiny world's GT store, with false alarms)
 from tests.test_training import store  # noqa: F401  (a synthetic store: train and test scans)
 
 CANDIDATES = (0.05, 0.3, 0.6, 0.95)
@@ -73,7 +80,7 @@ def test_certainty_threshold_runs_termination_on_training_scan_starts_that_show_
 
 def test_refusals(store, tmp_path):  # noqa: F811
     with pytest.raises(AvosError, match="no declaration threshold"):
-        tune_threshold(store, "bayesian", (0.3,), tmp_path / "a")
+        tune_threshold(store, "random", (0.3,), tmp_path / "a")
     with pytest.raises(AvosError, match=r"in \[0, 1\]"):
         tune_threshold(store, "random-threshold", (0.3, 1.5), tmp_path / "b")
     result = CliRunner().invoke(app, ["tune-threshold", "--store", str(store), "--thresholds", "0.3,x",
@@ -139,3 +146,87 @@ def test_the_agent_needs_a_protocol_and_one_run(store, tmp_path):  # noqa: F811
     result = CliRunner().invoke(app, ["tune-threshold", "--store", str(store), "--method", f"ours:{tmp_path / 'run'}",
                                       "--out", str(tmp_path / "c")])  # fmt: skip
     assert result.exit_code == 2 and "give --protocol search or termination" in result.output
+
+
+@pytest.fixture(scope="module")
+def planner_store(store_dir, tiny_world_path, tmp_path_factory):  # noqa: F811
+    """The Bayesian planner's test store, naming its world (depth and camera poses) as `avos cache-features` does."""
+    out = tmp_path_factory.mktemp("planner") / "gt"
+    shutil.copytree(store_dir, out)
+    info = json.loads((out / "store.json").read_text())
+    write_json_atomic(out / "store.json", {**info, "world": str(tiny_world_path)})
+    return out
+
+
+def garbled_test_scans(source, out):
+    """A copy of store ``source`` whose test scans hold garbage: random confidences, declarable boxes flipped."""
+    shutil.copytree(source, out)
+    opened, rng = open_store(out), np.random.default_rng(7)
+    for scan in [s for split, members in opened.info["splits"].items() if split.startswith("test") for s in members]:
+        features = opened.scan(scan)
+        arrays = {name: np.array(getattr(features, name)) for name in ARRAY_DTYPES}
+        arrays["objects"][..., 3] = rng.uniform(size=arrays["objects"].shape[:2])
+        arrays["declarable"] = ~arrays["declarable"]
+        write_scan_features(out / scan, scan, features.image_names, arrays, features.manifest["settings"],
+                            features.present_names)  # fmt: skip
+    return out
+
+
+MASSES = (0.05, 0.4, 1.0)
+
+
+def test_the_planners_declaration_mass_is_chosen_on_the_validation_tasks_alone(planner_store, tmp_path):
+    out = tmp_path / "tune"
+    threshold = tune_threshold(planner_store, "random-threshold", (0.3,), tmp_path / "rt", count=24, repeats_random=1)
+    chained = BaselinesConfig(threshold=threshold.chosen, declare_margin=2.5)  # as another tuning's baselines.yaml
+    choice = tune_threshold(planner_store, "bayesian", MASSES, out, chained, count=24, protocol="search")
+    # the thresholds' validation tasks, none on a test scan
+    tasks = read_tasks(out / "tasks.csv")
+    assert tasks == read_tasks(tmp_path / "rt" / "tasks.csv") and len(tasks) == 24
+    tests = {s for split, members in open_store(planner_store).info["splits"].items() if split.startswith("test")
+             for s in members}  # fmt: skip
+    assert tests and not {t.scan for t in tasks} & tests
+    rates = {m: r.success_rate for m, r in choice.results.items()}
+    assert len(set(rates.values())) > 1  # the mass matters on these tasks, so the choice is a real one
+    assert choice.chosen == choose(choice.results, "bayesian.declare_mass")
+    assert rates[choice.chosen] == max(rates.values())
+    # a candidate's result is the planner's own search evaluation at that mass
+    again = evaluate_search(planner_store, tasks, ["bayesian"], tmp_path / "again", factory=MethodFactory(
+        BaselinesConfig(bayesian=BayesianConfig(declare_mass=choice.chosen))))  # fmt: skip
+    assert again.methods["bayesian"]["all"]["success_rate"] == rates[choice.chosen]
+    # the chain: the other tunings' values are kept, the mass is the chosen one
+    written = load_config(BaselinesConfig, out / "baselines.yaml")
+    assert written == chained.model_copy(update={"bayesian": BayesianConfig(declare_mass=choice.chosen)})
+    assert json.loads((out / "tuning.json").read_text())["setting"] == "bayesian.declare_mass"
+    assert (candidate_folder(out, 0.4, "bayesian.declare_mass") / "episodes.csv").is_file()
+    # garbage on the test scans changes nothing
+    garbled = garbled_test_scans(planner_store, tmp_path / "garbled")
+    again = tune_threshold(garbled, "bayesian", MASSES, tmp_path / "tune-garbled", chained, count=24, protocol="search")
+    assert read_tasks(tmp_path / "tune-garbled" / "tasks.csv") == tasks
+    assert again.results == choice.results and again.chosen == choice.chosen
+
+
+def test_a_tie_goes_to_the_value_nearest_the_default():
+    def results(rates: dict[float, int]) -> dict[float, Rate]:
+        return {value: Rate.of(wins, 10) for value, wins in rates.items()}
+
+    tied = results({0.1: 7, 0.2: 7, 0.3: 7, 0.5: 7, 0.9: 7, 0.6: 6})
+    assert choose(tied, "bayesian.declare_mass") == 0.3  # 0.3 and 0.5 are as near the paper's 0.4: the lower
+    assert choose({**tied, 0.45: Rate.of(7, 10)}, "bayesian.declare_mass") == 0.45
+    assert choose({**tied, 0.6: Rate.of(8, 10)}, "bayesian.declare_mass") == 0.6  # a better one wins at any distance
+    assert choose(tied, "threshold") == 0.1  # a threshold: the lowest
+    assert choose(results({-5.0: 3, 5.0: 3, 10.0: 3}), "declare_margin") == -5.0  # the margin nearest 0, the lower
+
+
+def test_the_planners_mass_in_termination_and_its_refusals(planner_store, tmp_path):
+    choice = tune_threshold(planner_store, "bayesian", (0.4,), tmp_path / "t", count=10, protocol="termination")
+    assert choice.protocol == "termination"
+    assert EvaluationSummary.read(candidate_folder(tmp_path / "t", 0.4, "bayesian.declare_mass") / "summary.json"
+                                  ).protocol == "termination"  # fmt: skip
+    base = ["tune-threshold", "--store", str(planner_store), "--method", "bayesian", "--out", str(tmp_path / "c")]
+    for extra, message in (([], "bayesian: give --protocol search or termination"),
+                           (["--protocol", "search", "--thresholds", "0.4,1.5"], "in (0, 1]"),
+                           (["--protocol", "search", "--thresholds", "0"], "in (0, 1]")):  # fmt: skip
+        result = CliRunner().invoke(app, base + extra)
+        assert result.exit_code == 2 and message in result.output and len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "c").exists()

@@ -1,17 +1,20 @@
 """A method's declaration rule chosen on validation tasks of the training scans (`avos tune-threshold`).
 
 The threshold baselines declare when the target's top-box confidence exceeds ``threshold``: random + threshold in
-the search protocol, the certainty threshold in the termination protocol. The agent (``ours:RUN``) declares when
-its Q-value for ``declare`` beats every other action's by ``declare_margin`` (0, the plain argmax, by default), in
-whichever protocol is asked for. A fair comparison tunes these values as the agent's config is tuned, on the
-training scans only: each candidate runs the method's protocol on the same fixed validation tasks
-(:func:`~avos.evaluation.tasks.validation_tasks`), and the best success rate wins (on a tie the lowest threshold,
-or the margin nearest 0). Test scans are never read, so a test result cannot change the choice.
+the search protocol, the certainty threshold in the termination protocol. The Bayesian planner declares when the
+surfaces seen inside the target class's top box hold ``bayesian.declare_mass`` of its belief (0.4, the paper's, by
+default), and the agent (``ours:RUN``) when its Q-value for ``declare`` beats every other action's by
+``declare_margin`` (0, the plain argmax, by default); both play either protocol, so the one to tune in is asked
+for. A fair comparison tunes these values as the agent's config is tuned, on the training scans only: each
+candidate runs the method's protocol on the same fixed validation tasks
+(:func:`~avos.evaluation.tasks.validation_tasks`), and the best success rate wins. On a tie the lowest threshold
+wins, and for the planner's mass and the agent's margin the value nearest the built-in default (the lower of two
+equally near). Test scans are never read, so a test result cannot change the choice.
 
 ``OUT`` holds ``tasks.csv`` (the validation tasks), one evaluation folder per candidate (``threshold_0.30/``,
-``declare_margin_-5.00/``), ``tuning.json`` (every candidate's result and the choice), ``baselines.yaml`` (the
-methods' config with the chosen value, for ``--baselines-config``) and ``tuning.png``. A rerun keeps the candidates
-already evaluated on the same tasks.
+``declare_margin_-5.00/``, ``bayesian.declare_mass_0.40/``), ``tuning.json`` (every candidate's result and the
+choice), ``baselines.yaml`` (the methods' config with the chosen value, for ``--baselines-config``) and
+``tuning.png``. A rerun keeps the candidates already evaluated on the same tasks.
 """
 
 from __future__ import annotations
@@ -39,13 +42,21 @@ PROTOCOLS = ("search", "termination")
 DEFAULT_CANDIDATES = {
     "threshold": (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9),
     "declare_margin": (-20.0, -10.0, -5.0, -2.5, 0.0, 2.5, 5.0, 10.0, 20.0),  # reward units: ±50 for declaring
+    # a planning step costs milliseconds (footprints per scan besides), so fewer candidates, around the paper's 0.4
+    "bayesian.declare_mass": (0.2, 0.3, 0.4, 0.5, 0.6, 0.8),
+}
+# what each setting's candidates may be, as --thresholds' refusal says it
+ALLOWED = {
+    "threshold": (lambda t: 0.0 <= t <= 1.0, "in [0, 1]"),
+    "declare_margin": (math.isfinite, "finite (declare margins, reward units)"),
+    "bayesian.declare_mass": (lambda t: 0.0 < t <= 1.0, "in (0, 1] (shares of the planner's belief)"),
 }
 
 
 @dataclass(frozen=True)
 class ThresholdChoice:
-    """Every candidate's validation result and the chosen value of ``setting`` (``threshold`` or
-    ``declare_margin``)."""
+    """Every candidate's validation result and the chosen value of ``setting`` (``threshold``,
+    ``declare_margin`` or ``bayesian.declare_mass``)."""
 
     method: str
     protocol: str
@@ -67,9 +78,23 @@ def candidate_folder(out: Path, value: float, setting: str = "threshold") -> Pat
     return out / f"{setting}_{value:.2f}"
 
 
+def setting_value(config, setting: str):
+    """The value of ``setting`` (a dotted key: ``bayesian.declare_mass``) in ``config``."""
+    for key in setting.split("."):
+        config = getattr(config, key)
+    return config
+
+
+def with_setting(config, setting: str, value: float):
+    """A copy of ``config`` with ``setting`` (a dotted key, its sections copied too) set to ``value``."""
+    key, _, rest = setting.partition(".")
+    return config.model_copy(update={key: with_setting(getattr(config, key), rest, value) if rest else value})
+
+
 def tuned_setting(method: str, protocol: str | None = None) -> tuple[str, str]:
     """The setting that tuning ``method`` varies and the protocol that scores it: a threshold baseline's
-    ``threshold`` in its own protocol, the agent's ``declare_margin`` in ``protocol`` (search or termination).
+    ``threshold`` in its own protocol; the Bayesian planner's ``bayesian.declare_mass`` and the agent's
+    ``declare_margin`` in ``protocol`` (search or termination).
 
     Raises
     ------
@@ -81,15 +106,47 @@ def tuned_setting(method: str, protocol: str | None = None) -> tuple[str, str]:
         if protocol not in (None, own):
             raise AvosError(f"--protocol {protocol}: {method}'s threshold is tuned in the {own} protocol; drop it.")
         return "threshold", own
-    spec = parse_method(method)
-    if not spec.is_agent or spec.every_seed:
-        raise AvosError(
-            f"method {method!r} has no declaration threshold to tune; use one of {', '.join(THRESHOLD_METHODS)}, "
-            "or ours:RUN (one run or seed) for the agent's declare margin."
-        )
+    if method == "bayesian":
+        setting = "bayesian.declare_mass"
+    else:
+        spec = parse_method(method)
+        if not spec.is_agent or spec.every_seed:
+            raise AvosError(
+                f"method {method!r} has no declaration threshold to tune; use one of {', '.join(THRESHOLD_METHODS)}, "
+                "bayesian (its declaration mass), or ours:RUN (one run or seed) for the agent's declare margin."
+            )
+        setting = "declare_margin"
     if protocol not in PROTOCOLS:
-        raise AvosError(f"{method}: give --protocol {' or '.join(PROTOCOLS)}: the agent plays both.")
-    return "declare_margin", protocol
+        raise AvosError(f"{method}: give --protocol {' or '.join(PROTOCOLS)}: it declares in both.")
+    return setting, protocol
+
+
+def tuning_candidates(setting: str, thresholds: Sequence[float] | None) -> list[float]:
+    """The candidates of ``setting``, sorted (None: :data:`DEFAULT_CANDIDATES`).
+
+    Raises
+    ------
+    AvosError
+        For no candidates, or one outside the setting's range (:data:`ALLOWED`).
+    """
+    candidates = sorted(set(float(t) for t in (DEFAULT_CANDIDATES[setting] if thresholds is None else thresholds)))
+    allowed, where = ALLOWED[setting]
+    if not candidates or not all(map(allowed, candidates)):
+        raise AvosError(f"--thresholds: give one or more values {where} (got {list(thresholds or [])}).")
+    return candidates
+
+
+def choose(results: dict[float, Rate], setting: str) -> float:
+    """The candidate of the best success rate in ``results``; on a tie the lowest threshold, or for the planner's
+    mass and the agent's margin the value nearest the built-in default (0.4, the paper's; 0: the plain argmax),
+    the lower of two equally near."""
+    from avos.baselines import BaselinesConfig
+
+    order = sorted(results)  # max keeps the first of the best: the lowest, or (a stable sort) the lower of two
+    if setting != "threshold":
+        default = setting_value(BaselinesConfig(), setting)
+        order.sort(key=lambda t: round(abs(t - default), 9))  # rounded: 0.3 and 0.5 are as near 0.4 as can be
+    return max(order, key=lambda t: results[t].success_rate)
 
 
 def _same_tasks(path: Path, tasks: list) -> bool:
@@ -119,10 +176,11 @@ def tune_threshold(
         The feature store folder (its ``train`` split is read, nothing else).
     method
         ``random-threshold`` (search protocol, search tasks), ``certainty-threshold`` (termination protocol,
-        starts that show the target), or the agent ``ours:RUN`` (its declare margin, in ``protocol``).
+        starts that show the target), ``bayesian`` (its declaration mass, in ``protocol``) or the agent
+        ``ours:RUN`` (its declare margin, in ``protocol``).
     thresholds
-        The candidates: thresholds in [0, 1], or declare margins in the env's reward units; None: the defaults
-        (:data:`DEFAULT_CANDIDATES`).
+        The candidates (:data:`ALLOWED`): thresholds in [0, 1], declaration masses in (0, 1], or declare margins
+        in the env's reward units; None: the defaults (:data:`DEFAULT_CANDIDATES`).
     out
         The output folder (see the module docstring).
     baselines
@@ -137,22 +195,18 @@ def tune_threshold(
     on_candidate
         Called with each candidate's value and result as it is known.
     protocol
-        ``search`` or ``termination``: required for the agent; a threshold baseline has its own.
+        ``search`` or ``termination``: required for the agent and the planner; a threshold baseline has its own.
 
     Raises
     ------
     AvosError
-        For a method without a declaration rule, a protocol it does not run, no candidates, or a threshold
-        outside [0, 1].
+        For a method without a declaration rule, a protocol it does not run, no candidates, or a candidate
+        outside the setting's range.
     """
     from avos.baselines import BaselinesConfig
 
     setting, protocol = tuned_setting(method, protocol)
-    candidates = sorted(set(float(t) for t in (DEFAULT_CANDIDATES[setting] if thresholds is None else thresholds)))
-    allowed = (lambda t: 0.0 <= t <= 1.0) if setting == "threshold" else math.isfinite
-    if not candidates or not all(map(allowed, candidates)):
-        where = "in [0, 1]" if setting == "threshold" else "finite (declare margins, reward units)"
-        raise AvosError(f"--thresholds: give one or more values {where} (got {list(thresholds or [])}).")
+    candidates = tuning_candidates(setting, thresholds)
     kind = "search" if protocol == "search" else "approach"  # termination runs on starts that show the target
     base = baselines or BaselinesConfig()
     out = Path(out)
@@ -163,7 +217,7 @@ def tune_threshold(
         write_tasks(out / "tasks.csv", tasks)
     results = {}
     for t in candidates:
-        folder, config = candidate_folder(out, t, setting), base.model_copy(update={setting: t})
+        folder, config = candidate_folder(out, t, setting), with_setting(base, setting, t)
         done = EvaluationSummary.read(folder / "summary.json") if (folder / "summary.json").is_file() else None
         # a candidate is kept only when it ran with these settings (and, above, these tasks)
         if not (done and (done.seed, done.repeats_random, done.baselines_config)
@@ -178,15 +232,13 @@ def tune_threshold(
         results[t] = Rate.from_json(EvaluationSummary.read(folder / "summary.json").methods[method]["all"])
         if on_candidate:
             on_candidate(t, results[t])
-    # on a tie the first of this order wins: the lowest threshold, the margin nearest the plain argmax
-    order = sorted(candidates, key=abs) if setting == "declare_margin" else candidates
-    chosen = max(order, key=lambda t: results[t].success_rate)
+    chosen = choose(results, setting)
     choice = ThresholdChoice(method, protocol, results, chosen, setting)
     write_json_atomic(out / "tuning.json", {**choice.to_json(), "store": str(store), "tasks": len(tasks), "seed": seed})
     header = (
         f"# {method}'s {setting} chosen on {len(tasks)} validation tasks of the training scans (avos tune-threshold)\n"
     )
-    write_text_atomic(out / "baselines.yaml", header + dump_config(base.model_copy(update={setting: chosen})))
+    write_text_atomic(out / "baselines.yaml", header + dump_config(with_setting(base, setting, chosen)))
     from avos.drawing.plots import plot_threshold_tuning
 
     plot_threshold_tuning(
