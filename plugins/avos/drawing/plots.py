@@ -1,11 +1,12 @@
 """The matplotlib figures: exploration success (Fig. 4), target confidence while approaching (Fig. 5), learning
-curves, and a sweep's history and trial curves. Each takes the numbers it draws (summary dicts, curve rows) and
-writes one PNG atomically."""
+curves, a sweep's history and trial curves, and success against the number of training scans. Each takes the
+numbers it draws (summary dicts, curve rows) and writes one PNG atomically."""
 
 from __future__ import annotations
 
 import io
 from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -206,4 +207,62 @@ def plot_threshold_tuning(
     ax.set(xlabel=setting.replace("_", " "), ylabel="validation success (training scans)", ylim=(0, 1))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    save_figure(fig, path)
+
+
+@dataclass(frozen=True)
+class SizeCurve:
+    """One line of a panel of :func:`plot_scaling`: success at each training-set size.
+
+    ``scans`` says where its tasks lie (``test``, ``validation``, ``train``: the line's style); an ``agent`` line
+    is blue, with an optional 95% band (``low``, ``high``), each seed's point (``seeds``) and the kept seed's
+    (``kept``); any other line is a reference method's, one colour per label across the figure.
+    """
+
+    label: str
+    sizes: Sequence[int]
+    success: Sequence[float]
+    scans: str = "test"
+    agent: bool = False
+    low: Sequence[float] | None = None
+    high: Sequence[float] | None = None
+    seeds: Sequence[tuple[int, float]] = ()
+    kept: Sequence[tuple[int, float]] = ()
+
+
+SCANS_STYLE = {"test": ("-", "o"), "validation": ("--", "s"), "train": (":", "^")}  # line style, marker
+
+
+def plot_scaling(panels: Sequence[tuple[str, Sequence[SizeCurve]]], path: Path, columns: int = 3) -> None:
+    """Success against the number of training scans (log scale, a tick at each size), one panel per (title,
+    curves), ``columns`` panels a row, one legend below them all."""
+    plt = pyplot()
+    rows = -(-len(panels) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4 * columns, 3.2 * rows), sharey=True, squeeze=False)
+    references = list(dict.fromkeys(c.label for _, curves in panels for c in curves if not c.agent))
+    handles = {}
+    for ax, (title, curves) in zip(axes.flat, panels, strict=False):  # the last row may have empty places
+        sizes = sorted({n for c in curves for n in c.sizes})
+        for c in curves:
+            line, marker = SCANS_STYLE[c.scans]
+            colour = "C0" if c.agent else f"C{1 + references.index(c.label)}"
+            (handles[c.label],) = ax.plot(c.sizes, c.success, linestyle=line, marker=marker, color=colour,
+                                          label=c.label)  # fmt: skip
+            if c.low is not None and c.high is not None:
+                handles[f"{c.label}: 95% interval"] = ax.fill_between(c.sizes, c.low, c.high, color=colour, alpha=0.2)
+            if c.seeds:
+                handles["Ours, each seed"] = ax.scatter(*zip(*c.seeds, strict=True), s=12, color=colour, alpha=0.5)
+            if c.kept:
+                handles["Ours, kept seed"] = ax.scatter(*zip(*c.kept, strict=True), s=70, marker="*", color=colour,
+                                                        edgecolors="black", linewidths=0.5, zorder=3)  # fmt: skip
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sizes, [str(n) for n in sizes])
+        ax.minorticks_off()
+        ax.set(title=title, xlabel="training scans", ylim=(0, 1.02))
+        ax.grid(alpha=0.3)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("success rate")
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.set_visible(False)
+    fig.legend(handles.values(), handles.keys(), loc="upper center", bbox_to_anchor=(0.5, 0), ncol=3, fontsize=8)
     save_figure(fig, path)

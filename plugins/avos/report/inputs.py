@@ -59,8 +59,8 @@ def _is_evaluation(path: Path) -> bool:
         return False
 
 
-def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
-    """Every evaluation in ``inputs`` (folders holding a summary.json, or folders above them), in order.
+def collect_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
+    """Every evaluation in ``inputs`` (folders holding a summary.json, or folders above them), each once, in order.
 
     Below a folder without a summary.json of its own, summaries that are not evaluations' (a training run's)
     are passed over.
@@ -68,8 +68,7 @@ def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
     Raises
     ------
     AvosError
-        When a folder does not exist or holds no summary.json, or when two evaluations of one protocol and
-        proposal type both hold a method (the report could not tell which to show).
+        When a folder does not exist or holds no summary.json.
     """
     if not inputs:
         raise AvosError("no input folders; give the --out folders of `avos eval` / `avos eval-subtasks`.")
@@ -88,6 +87,19 @@ def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
             )
         outputs += [read_output(path) for path in found if path.parent.resolve() not in known]
         known.update(path.parent.resolve() for path in found)
+    return outputs
+
+
+def find_outputs(inputs: Sequence[Path]) -> list[EvalOutput]:
+    """The evaluations of :func:`collect_outputs` for one report.
+
+    Raises
+    ------
+    AvosError
+        As :func:`collect_outputs`, and when two evaluations of one protocol and proposal type both hold a method
+        (the report could not tell which to show).
+    """
+    outputs = collect_outputs(inputs)
     seen: dict[tuple[str, str, str], Path] = {}
     for o in outputs:
         for method in o.methods:
