@@ -154,7 +154,7 @@ def test_the_page_gives_the_figure_its_table_and_the_outcomes_per_size(evaluatio
     assert (tmp_path / "out" / "scaling.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert page.read_text().count("data:image/png;base64,") == 1
     markdown = (tmp_path / "out" / "scaling.md").read_text()
-    header = next(line for line in markdown.splitlines() if line.startswith("| Training scans | Method |"))
+    header = next(line for line in markdown.splitlines() if line.startswith("| Size (training scans) | Method |"))
     assert "Ground truth · search · New apartment" in header and "Table IV (termination) · Test scans" in header
     rows, size = {}, None
     for r in table_rows(markdown, "Success against the number of training scans"):  # the size on its first row only

@@ -215,8 +215,8 @@ class SizeCurve:
     """One line of a panel of :func:`plot_scaling`: success at each training-set size.
 
     ``scans`` says where its tasks lie (``test``, ``validation``, ``train``: the line's style); an ``agent`` line
-    is blue, with an optional 95% band (``low``, ``high``), each seed's point (``seeds``) and the kept seed's
-    (``kept``); any other line is a reference method's, one colour per label across the figure.
+    is blue, with an optional 95% band on the test scans (``low``, ``high``), each seed's point (``seeds``) and the
+    kept seed's (``kept``); any other line is a reference method's, one colour per label across the figure.
     """
 
     label: str
@@ -249,7 +249,8 @@ def plot_scaling(panels: Sequence[tuple[str, Sequence[SizeCurve]]], path: Path, 
             (handles[c.label],) = ax.plot(c.sizes, c.success, linestyle=line, marker=marker, color=colour,
                                           label=c.label)  # fmt: skip
             if c.low is not None and c.high is not None:
-                handles[f"{c.label}: 95% interval"] = ax.fill_between(c.sizes, c.low, c.high, color=colour, alpha=0.2)
+                handles["Ours, test scans: 95% interval"] = ax.fill_between(c.sizes, c.low, c.high, color=colour,
+                                                                             alpha=0.2)  # fmt: skip
             if c.seeds:
                 handles["Ours, each seed"] = ax.scatter(*zip(*c.seeds, strict=True), s=12, color=colour, alpha=0.5)
             if c.kept:
@@ -264,5 +265,6 @@ def plot_scaling(panels: Sequence[tuple[str, Sequence[SizeCurve]]], path: Path, 
         ax.set_ylabel("success rate")
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
+    fig.tight_layout()
     fig.legend(handles.values(), handles.keys(), loc="upper center", bbox_to_anchor=(0.5, 0), ncol=3, fontsize=8)
     save_figure(fig, path)

@@ -306,7 +306,7 @@ def curve_table(data: ScalingData) -> Table:
     return Table(
         key="scaling",
         title="Success against the number of training scans, on the training, validation and test scans.",
-        columns=["Training scans", "Method"]
+        columns=["Size (training scans)", "Method"]
         + [PART_LABELS[part] for _, protocol in groups for part in PARTS[protocol]],
         rows=rows,
         lead=2,
@@ -339,7 +339,8 @@ def outcomes_by_size(data: ScalingData) -> Table | None:
         key="scaling-outcomes",
         title="How the search episodes end at each size: the share that found the target, declared wrongly, or ran "
         "out of actions.",
-        columns=["Training scans", "Scans", "Method"] + ["Found", "Declared wrongly", "Out of actions"] * len(search),
+        columns=["Size (training scans)", "Scans", "Method"]
+        + ["Found", "Declared wrongly", "Out of actions"] * len(search),
         rows=rows,
         lead=3,
         groups=[(proposal_label(p), 3) for p in search],
@@ -359,7 +360,7 @@ def inputs_table(data: ScalingData) -> Table:
     return Table(
         key="scaling-inputs",
         title="Inputs.",
-        columns=["Training scans", "Protocol", "Proposals", "Scans", "Evaluation", "Store"],
+        columns=["Size (training scans)", "Protocol", "Proposals", "Scans", "Evaluation", "Store"],
         rows=rows,
         lead=6,
     )
