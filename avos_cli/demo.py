@@ -36,12 +36,15 @@ class Profile:
     approach_starts: int
     repeats: int  # runs of each task for random methods
     validation_tasks: int  # training-scan tasks on which the threshold baselines' thresholds are chosen
+    # the first of those tasks (the same seeded draw), on which the Bayesian planner's declaration mass is chosen: a
+    # planning step costs milliseconds (about 0.15 s of CPU a search episode on the small world), for six candidates
+    planner_tasks: int
 
 
 PROFILES = {
     # PQN with the configs the paper-world comparison keeps by validation: GT agents configs/pqn-tuned.yaml (about
     # 10 minutes an agent on one core), selective-search agents configs/pqn.yaml (about 5)
-    "full": Profile("small", (), {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"}, 2_000_000, (), 10, 10, 3, 1000),
+    "full": Profile("small", (), {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"}, 2_000_000, (), 10, 10, 3, 1000, 250),
     # PQN again: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand
     # steps
     "fast": Profile(
@@ -53,6 +56,7 @@ PROFILES = {
         3,
         3,
         1,
+        50,
         50,
     ),
 }
@@ -108,17 +112,19 @@ def demo_stages(
     # as the agent's checkpoints are
     thresholds = {}
     for p in stores:
-        tune = ["tune-threshold", "--store", str(stores[p]), "--tasks", str(profile.validation_tasks), *common]
+        tune = ["tune-threshold", "--store", str(stores[p]), *common]
+        validation = ["--tasks", str(profile.validation_tasks)]
         for method, protocol in (("random-threshold", "search"), ("certainty-threshold", "termination")):
             baseline, agent = out / "thresholds" / f"{method}-{p}", out / "thresholds" / f"ours-{protocol}-{p}"
-            stages.append((f"threshold-{protocol}-{p}", tune + ["--method", method, "--out", str(baseline)], baseline))
+            threshold = ["--method", method, "--out", str(baseline)]
+            stages.append((f"threshold-{protocol}-{p}", tune + validation + threshold, baseline))
             margin = ["--method", f"ours:{runs[p]}", "--protocol", protocol, "--out", str(agent)]
             margin += ["--baselines-config", str(baseline / "baselines.yaml")]
-            stages.append((f"margin-{protocol}-{p}", tune + margin, agent))
+            stages.append((f"margin-{protocol}-{p}", tune + validation + margin, agent))
             thresholds[protocol, p] = ["--baselines-config", str(agent / "baselines.yaml")]
         planner = out / "thresholds" / f"bayesian-search-{p}"
-        mass = ["--method", "bayesian", "--protocol", "search", "--out", str(planner), *thresholds["search", p]]
-        stages.append((f"mass-search-{p}", tune + mass, planner))
+        mass = ["--tasks", str(profile.planner_tasks), "--method", "bayesian", "--protocol", "search"]
+        stages.append((f"mass-search-{p}", tune + mass + ["--out", str(planner), *thresholds["search", p]], planner))
         thresholds["search", p] = ["--baselines-config", str(planner / "baselines.yaml")]
     for p in stores:
         folder = evals / f"search-{p}"

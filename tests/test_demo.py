@@ -95,13 +95,24 @@ def test_each_evaluation_reads_the_tunings_chained_after_its_baselines_threshold
         assert value(margin, "--method") == f"ours:{tmp_path / 'runs' / p}" and value(margin, "--protocol") == protocol
         assert value(margin, "--baselines-config") == str(products[threshold] / "baselines.yaml")
         last = margin
-        if protocol == "search":  # the planner's declaration mass last, on the thresholds' validation tasks
+        if protocol == "search":  # the planner's declaration mass last, on the thresholds' validation draw
             last = f"mass-search-{p}"
             assert order.index(margin) < order.index(last) < order.index(name)
             assert value(last, "--method") == "bayesian" and value(last, "--protocol") == "search"
             assert value(last, "--baselines-config") == str(products[margin] / "baselines.yaml")
-            assert [value(last, f) for f in ("--store", "--tasks", "--seed")] == [
-                value(threshold, f) for f in ("--store", "--tasks", "--seed")
+            assert [value(last, f) for f in ("--store", "--seed")] == [
+                value(threshold, f) for f in ("--store", "--seed")
             ]
         assert value(name, "--baselines-config") == str(products[last] / "baselines.yaml")
     assert not any(n.startswith("mass-termination") for n in order)  # Table IV's planner keeps the paper's mass
+
+
+def test_the_planners_mass_is_chosen_on_the_first_of_the_thresholds_validation_tasks(tmp_path):
+    for fast, planner_tasks in ((True, 50), (False, 250)):
+        args = {name: a for name, a, _ in demo_stages(tmp_path, fast, 0, 2)}
+        tasks = {name: int(a[a.index("--tasks") + 1]) for name, a in args.items() if a[0] == "tune-threshold"}
+        assert {n: t for n, t in tasks.items() if n.startswith("mass")} == {
+            "mass-search-gt": planner_tasks,
+            "mass-search-ss": planner_tasks,
+        }
+        assert {t for n, t in tasks.items() if not n.startswith("mass")} == {50 if fast else 1000}

@@ -177,12 +177,12 @@ MASSES = (0.05, 0.4, 1.0)
 
 def test_the_planners_declaration_mass_is_chosen_on_the_validation_tasks_alone(planner_store, tmp_path):
     out = tmp_path / "tune"
-    threshold = tune_threshold(planner_store, "random-threshold", (0.3,), tmp_path / "rt", count=24, repeats_random=1)
+    threshold = tune_threshold(planner_store, "random-threshold", (0.3,), tmp_path / "rt", count=30, repeats_random=1)
     chained = BaselinesConfig(threshold=threshold.chosen, declare_margin=2.5)  # as another tuning's baselines.yaml
     choice = tune_threshold(planner_store, "bayesian", MASSES, out, chained, count=24, protocol="search")
-    # the thresholds' validation tasks, none on a test scan
+    # the thresholds' validation tasks (fewer: the first of them, as the demo takes them), none on a test scan
     tasks = read_tasks(out / "tasks.csv")
-    assert tasks == read_tasks(tmp_path / "rt" / "tasks.csv") and len(tasks) == 24
+    assert tasks == read_tasks(tmp_path / "rt" / "tasks.csv")[:24] and len(tasks) == 24
     tests = {s for split, members in open_store(planner_store).info["splits"].items() if split.startswith("test")
              for s in members}  # fmt: skip
     assert tests and not {t.scan for t in tasks} & tests
