@@ -22,14 +22,19 @@ from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 def make_tasks_command(
     world: Path = typer.Option(..., "--world", help="The AVD-format world (real AVD or `avos make-world`)."),
     kind: str = typer.Option("search", help="search (random starts) | approach (starts with the target in view)."),
-    per_pair: int = typer.Option(None, help="Starts per (test scan, test object in it); default 100 / 50."),
+    per_pair: int = typer.Option(None, help="Starts per (scan, object in it); default 100 / 50."),
     seed: int = typer.Option(0, help="Fixes the draw."),
     out: Path = typer.Option(..., "--out", help="Task list to write (scene,object,start_image CSV)."),
+    split: str = typer.Option(
+        "test",
+        help="test (both test scenarios, the test objects), or a split of the world, e.g. train (the "
+        "training objects).",
+    ),
 ) -> None:
-    """Write a test task list: starts per (test scan, test object present in it)."""
-    tasks, scans = make_test_tasks(open_world(world), kind, per_pair, seed)
+    """Write a task list: starts per (test scan, test object present in it), or per scan and object of --split."""
+    tasks, scans = make_test_tasks(open_world(world), kind, per_pair, seed, split)
     write_tasks(out, tasks)
-    console.print(f"Wrote {len(tasks)} {kind} tasks over {len(scans)} test scans to [bold]{out}[/]")
+    console.print(f"Wrote {len(tasks)} {kind} tasks over {len(scans)} {split} scans to [bold]{out}[/]")
 
 
 def _run_with_progress(label: str, fn, **kwargs) -> dict:

@@ -163,6 +163,15 @@ def test_test_tasks_are_drawn_in_the_test_scans_for_the_test_objects(tiny_world,
     assert tasks == expected and make_test_tasks(tiny_world, kind, per_pair, seed=0)[0] == tasks
 
 
+def test_tasks_of_another_split_are_for_the_training_objects(tiny_world):
+    tasks, scans = make_test_tasks(tiny_world, "search", 2, seed=0, split="train")
+    assert scans == tiny_world.split("train") and {t.scan for t in tasks} == set(scans)
+    assert {t.target for t in tasks} <= set(TRAINING_OBJECTS) and tasks
+    assert tasks == make_tasks(tiny_world, scans, TRAINING_OBJECTS, 2, 0)
+    with pytest.raises(AvosError, match="unknown split 'nope'"):
+        make_test_tasks(tiny_world, split="nope")
+
+
 def test_test_tasks_refuse_an_unknown_kind_and_a_world_without_test_scans(tiny_world):
     with pytest.raises(AvosError, match=r"--kind 'walk': use search or approach\."):
         make_test_tasks(tiny_world, "walk")

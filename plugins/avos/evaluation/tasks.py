@@ -151,37 +151,42 @@ def validation_tasks(tables, count: int, seed: int, kind: str = "search") -> lis
 
 
 def make_test_tasks(
-    world: World, kind: str = "search", per_pair: int | None = None, seed: int = 0
+    world: World, kind: str = "search", per_pair: int | None = None, seed: int = 0, split: str = "test"
 ) -> tuple[list[Task], list[str]]:
-    """The test task list of ``avos make-tasks``: starts per (test scan, test object present in it).
+    """The task list of ``avos make-tasks``: starts per (scan of ``split``, object of its kind present in it).
 
     Parameters
     ----------
     world
-        The AVD-format world; its test scans (:meth:`~avos.dataset.world.World.test_scans`) are used.
+        The AVD-format world; its test scans (:meth:`~avos.dataset.world.World.test_scans`) are used, or those of
+        ``split``.
     kind
         ``search`` (random starts, 100 per pair by default) or ``approach`` (starts with the target in view, 50).
     per_pair
         Starts per pair instead of the kind's default.
     seed
         Fixes the draw.
+    split
+        ``test`` (both test scenarios), or one split of the world: a test split's tasks are for the test objects,
+        any other's (the training scans, say, whose success shows what the agent learnt of its own scans) for the
+        training objects.
 
     Returns
     -------
     tasks, scans
-        The tasks (:func:`make_tasks` over the test objects) and the test scans they were drawn in.
+        The tasks (:func:`make_tasks` over the split's objects) and the scans they were drawn in.
 
     Raises
     ------
     AvosError
-        For an unknown kind, or a world without test scans.
+        For an unknown kind or split, or a world without scans in it.
     """
     if kind not in TASK_KINDS:
         raise AvosError(f"--kind {kind!r}: use search or approach.")
     default_per_pair, in_view = TASK_KINDS[kind]
-    scans = world.test_scans()
+    scans = world.test_scans() if split == "test" else world.split(split)
     if not scans:
-        raise AvosError(
-            f"{world.root}: no test scans in its splits; give a world with test_arrangement/test_apartment."
-        )
-    return make_tasks(world, scans, TEST_OBJECTS, per_pair or default_per_pair, seed, target_in_view=in_view), scans
+        which = "test_arrangement/test_apartment" if split == "test" else split
+        raise AvosError(f"{world.root}: no {split} scans in its splits; give a world with {which} scans.")
+    objects = TEST_OBJECTS if split.startswith("test") else TRAINING_OBJECTS
+    return make_tasks(world, scans, objects, per_pair or default_per_pair, seed, target_in_view=in_view), scans
