@@ -83,12 +83,22 @@ def scans_part(split: str, protocol: str) -> str:
     return "validation"
 
 
+def row_of(method: str) -> str:
+    """The table row of method id ``method``: :data:`KEPT` or :data:`SEEDS` for the agent, else the id itself."""
+    spec = parse_method(method)
+    return (KEPT if spec.seed is None else SEEDS) if spec.is_agent else method
+
+
 @dataclass(frozen=True)
 class Episodes:
     """One method's episodes (episodes.csv rows) on one part of one size's scans, all from one evaluation."""
 
     source: EvalOutput
     rows: list[dict]
+
+    @property
+    def method(self) -> str:
+        return self.rows[0]["method"]
 
     @property
     def rate(self) -> Rate:
@@ -142,13 +152,8 @@ class ScalingData:
     def pick(self, size: int, proposals: str, protocol: str, part: str, row: str) -> list[Episodes]:
         """The episodes of one table row: the agent's kept seed (:data:`KEPT`), its evaluated seeds
         (:data:`SEEDS`) or a baseline (its method id)."""
-        found = []
-        for (n, p, protocol_, part_, method), episodes in self.episodes.items():
-            spec = parse_method(method)
-            role = (KEPT if spec.seed is None else SEEDS) if spec.is_agent else method
-            if (n, p, protocol_, part_, role) == (size, proposals, protocol, part, row):
-                found.append(episodes)
-        return found
+        where = (size, proposals, protocol, part)
+        return [e for key, e in self.episodes.items() if key[:4] == where and row_of(key[4]) == row]
 
     def baselines(self, size: int) -> list[str]:
         """The baselines evaluated at ``size``, in the paper's order."""
@@ -157,7 +162,7 @@ class ScalingData:
     def agent(self, size: int, proposals: str, protocol: str, part: str) -> AgentPoint | None:
         """The agent's :class:`AgentPoint` (None: not evaluated there)."""
         kept = self.pick(size, proposals, protocol, part, KEPT)
-        seeds = {parse_method(e.rows[0]["method"]).seed: e for e in self.pick(size, proposals, protocol, part, SEEDS)}
+        seeds = {parse_method(e.method).seed: e for e in self.pick(size, proposals, protocol, part, SEEDS)}
         if not kept and not seeds:
             return None
         kept_rate = kept[0].rate.success_rate if kept else None
