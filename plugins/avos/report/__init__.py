@@ -4,7 +4,9 @@
 - :mod:`~avos.report.inputs`: the evaluation output folders it reads (found by their summary.json);
 - :mod:`~avos.report.tables`: Tables I–IV (and the numbers of Fig. 5);
 - :mod:`~avos.report.verdict`: the opening verdict, the agent against the best baseline in each table cell;
-- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF.
+- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF;
+- :mod:`~avos.report.scaling`: ``avos scaling``, success against the number of training scans, from the
+  evaluations of several training-set sizes.
 
 Methods are shown by their display names (:mod:`avos.evaluation.names`) everywhere.
 
