@@ -50,7 +50,8 @@ def _task_totals(values: np.ndarray, tasks: Sequence[Hashable] | None) -> tuple[
     """Per task (cluster) the sum of ``values`` and their count; each value its own task when ``tasks`` is None."""
     if tasks is None:
         return values, np.ones(len(values))
-    _, cluster = np.unique(np.asarray(tasks), return_inverse=True)
+    index: dict[Hashable, int] = {}
+    cluster = np.array([index.setdefault(t, len(index)) for t in tasks], dtype=np.int64)  # any hashable, tuples too
     return np.bincount(cluster, weights=values), np.bincount(cluster).astype(float)
 
 

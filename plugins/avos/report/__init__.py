@@ -6,7 +6,9 @@
 - :mod:`~avos.report.verdict`: the opening verdict, the agent against the best baseline in each table cell;
 - :mod:`~avos.report.intervals`: the intervals it computes (paired differences, means over seeds, the probability
   of improvement), from the per-task successes of :mod:`~avos.report.tasks`;
-- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF.
+- :mod:`~avos.report.episodes`: one episode per method, a poster (its last frame; Fig. 3) and a GIF;
+- :mod:`~avos.report.scaling`: ``avos scaling``, success against the number of training scans, from the
+  evaluations of several training-set sizes.
 
 Methods are shown by their display names (:mod:`avos.evaluation.names`) everywhere.
 
