@@ -78,11 +78,10 @@ nav:
       - The learners and the env as a library: guides/library.md
       - Sweeps: guides/sweeps.md
       - Scale-out with Ray: guides/ray.md
-      # Pages from parallel work, wired in at merge:
-      # - Statistics: guides/statistics.md
+      - Held-out validation and larger worlds: guides/generalisation.md
+      - Success against the number of training scans: guides/scaling.md
+      - How the intervals are computed: guides/statistics.md
       # - Learner speed: guides/learner-speed.md
-      # - Generalisation: guides/generalisation.md
-      # - Scaling: guides/scaling.md
   - Departures from the paper: departures.md
   - Results:
       - results/index.md
