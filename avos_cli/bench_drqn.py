@@ -1,14 +1,100 @@
-"""`avos bench drqn-cartpole`: DRQN and PQN against RecurrentPPO on CartPole-v1 with the velocities hidden."""
+"""The learners' benchmarks: `avos bench learn` (how fast a config learns on a store, where the time goes) and
+`avos bench drqn-cartpole` (DRQN and PQN against RecurrentPPO on CartPole-v1 with the velocities hidden)."""
 
 from __future__ import annotations
 
 import os
+import statistics
+from pathlib import Path
 
 import typer
 from rich.table import Table
 
+from avos_cli import CONFIGS
 from avos_cli.console import console, progress
 from avos_cli.executor import EXECUTOR, RAY_ADDRESS
+
+
+def bench_learn_command(
+    store: Path = typer.Option(..., "--store", help="Feature store to learn on (its training split)."),
+    config: list[Path] = typer.Option(
+        [CONFIGS / "pqn.yaml", CONFIGS / "quick.yaml"], "--config", help="Training config (repeat for several)."
+    ),
+    seconds: float = typer.Option(60.0, help="Length of each timed stretch, after the learner's warm-up."),
+    repeats: int = typer.Option(3, min=1, help="Timed stretches per config; the table shows medians."),
+    set_: list[str] = typer.Option(None, "--set", help="Override a key of every config, e.g. --set pqn.n_epochs=2."),
+    reference: bool = typer.Option(
+        False, help="Also time the reference PQN learner (the implementation before it was made fast), interleaved."
+    ),
+    profile: bool = typer.Option(False, help="Also show where each learner's iteration time goes, per section."),
+) -> None:
+    """How fast each config learns: env steps consumed and gradient samples per second (medians)."""
+    from avos.training_bench import learning_speed
+
+    load_before = os.getloadavg()[0]
+    learners = [False, True] if reference else [False]
+    table = Table(title=f"Learning speed on {store} (medians of {repeats} × {seconds:g} s)")
+    for column in ("config", "algorithm", "env steps/s", "CPU s per 1M steps", "gradient samples/s", "updates/s"):
+        table.add_column(column)
+    profiles = []
+    with progress() as bar:
+        task = bar.add_task("timing", total=len(config) * repeats * len(learners), status="")
+        for path in config:
+            runs = {learner: [] for learner in learners}
+            for k in range(repeats):
+                for learner in learners:  # interleaved, so that a change of load touches both alike
+                    bar.update(task, status=f"{path.name} {k + 1}/{repeats}{' reference' if learner else ''}")
+                    runs[learner].append(learning_speed(path, store, seconds, set_, k, profile, learner))
+                    bar.advance(task)
+            for learner in learners:
+                timed = runs[learner]
+                table.add_row(
+                    path.name,
+                    timed[0].algorithm,
+                    f"{statistics.median(r.env_steps_per_second for r in timed):,.0f}",
+                    f"{statistics.median(1e6 * r.cpu_seconds / r.env_steps for r in timed):,.1f}",
+                    f"{statistics.median(r.gradient_samples_per_second for r in timed):,.0f}",
+                    f"{statistics.median(r.updates / r.seconds for r in timed):,.1f}",
+                )
+                if profile:
+                    profiles.append((path.name, timed))
+    console.print(table)
+    for name, timed in profiles:
+        console.print(_profile_table(name, timed))
+    console.print(
+        f"one process, the config's torch threads; timed from the first gradient step; load average "
+        f"{load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
+    )
+
+
+def _profile_table(config: str, runs) -> Table:
+    """Wall and CPU time per section, per million env steps (medians over the runs), and each section's share."""
+    names = list(dict.fromkeys(name for r in runs for name in r.sections.wall))
+
+    def median(kind: str, name: str | None) -> float:
+        values = []
+        for r in runs:
+            times = getattr(r.sections, kind)
+            total = r.seconds if kind == "wall" else r.cpu_seconds
+            values.append((total - sum(times.values()) if name is None else times.get(name, 0.0)) * 1e6 / r.env_steps)
+        return statistics.median(values)
+
+    table = Table(title=f"Where {runs[0].algorithm}'s time goes with {config} (seconds per 1M env steps)")
+    for column in ("section", "wall s", "CPU s", "share of wall"):
+        table.add_column(column)
+    wall_total = statistics.median(1e6 * r.seconds / r.env_steps for r in runs)
+    for name in [*names, None]:
+        wall = median("wall", name)
+        table.add_row(
+            name or "rest (callbacks, logging)", f"{wall:.1f}", f"{median('cpu', name):.1f}", f"{wall / wall_total:.0%}"
+        )
+    table.add_row(
+        "total",
+        f"{wall_total:.1f}",
+        f"{statistics.median(1e6 * r.cpu_seconds / r.env_steps for r in runs):.1f}",
+        "100%",
+    )
+    return table
 
 
 def _run_one_thread(algorithm: str, steps, seed: int, eval_every, episodes: int, seconds, on_eval):
@@ -83,5 +169,6 @@ def drqn_cartpole(
 
 
 def register(app: typer.Typer, bench: typer.Typer) -> None:
-    """Add ``avos bench drqn-cartpole``."""
+    """Add ``avos bench learn`` and ``avos bench drqn-cartpole``."""
+    bench.command("learn")(bench_learn_command)
     bench.command("drqn-cartpole")(drqn_cartpole)

@@ -1,18 +1,14 @@
-"""`avos train`, `avos curve` and `avos bench learn`: the agent (DRQN or PQN) on the search task."""
+"""`avos train`, `avos curve` and `avos choose`: the agent (DRQN or PQN) on the search task."""
 
 from __future__ import annotations
 
-import os
-import statistics
 from pathlib import Path
 
 import typer
 from avos import AvosError
 from avos.drawing.plots import plot_learning_curve, plot_validation_curves
 from avos.training import read_curve, run_curves, train
-from rich.table import Table
 
-from avos_cli import CONFIGS
 from avos_cli.console import console, number_table, progress
 from avos_cli.executor import EXECUTOR, RAY_ADDRESS
 
@@ -100,47 +96,8 @@ def choose_command(
     console.print(f"Chosen: [bold]{best.run}[/] (its kept seed {best.kept_seed} is ours:{best.run})")
 
 
-def bench_learn_command(
-    store: Path = typer.Option(..., "--store", help="Feature store to learn on (its training split)."),
-    config: list[Path] = typer.Option(
-        [CONFIGS / "pqn.yaml", CONFIGS / "quick.yaml"], "--config", help="Training config (repeat for several)."
-    ),
-    seconds: float = typer.Option(60.0, help="Length of each timed stretch, after the learner's warm-up."),
-    repeats: int = typer.Option(3, min=1, help="Timed stretches per config; the table shows medians."),
-    set_: list[str] = typer.Option(None, "--set", help="Override a key of every config, e.g. --set pqn.n_epochs=2."),
-) -> None:
-    """How fast each config learns: env steps consumed and gradient samples per second (medians)."""
-    from avos.training_bench import learning_speed
-
-    load_before = os.getloadavg()[0]
-    table = Table(title=f"Learning speed on {store} (medians of {repeats} × {seconds:g} s)")
-    for column in ("config", "algorithm", "env steps/s", "gradient samples/s", "updates/s"):
-        table.add_column(column)
-    with progress() as bar:
-        task = bar.add_task("timing", total=len(config) * repeats, status="")
-        for path in config:
-            runs = []
-            for k in range(repeats):
-                bar.update(task, status=f"{path.name} {k + 1}/{repeats}")
-                runs.append(learning_speed(path, store, seconds, set_, seed=k))
-                bar.advance(task)
-            table.add_row(
-                path.name,
-                runs[0].algorithm,
-                f"{statistics.median(r.env_steps_per_second for r in runs):,.0f}",
-                f"{statistics.median(r.gradient_samples_per_second for r in runs):,.0f}",
-                f"{statistics.median(r.updates / r.seconds for r in runs):,.1f}",
-            )
-    console.print(table)
-    console.print(
-        f"one process, the config's torch threads; timed from the first gradient step; load average "
-        f"{load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
-    )
-
-
 def register(app: typer.Typer, bench: typer.Typer) -> None:
     """Add this group's commands to the app."""
     app.command("train")(train_command)
     app.command("curve")(curve_command)
     app.command("choose")(choose_command)
-    bench.command("learn")(bench_learn_command)

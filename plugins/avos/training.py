@@ -22,6 +22,7 @@ import numpy as np
 import torch as th
 from pydantic import Field
 from sb3_drqn import DRQN, PQN, PREVIOUS_ACTION_KEY, VecPreviousAction
+from sb3_drqn.reference import ReferencePolicy, ReferencePQN
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import LinearSchedule
@@ -387,7 +388,12 @@ def _has_checkpoint(model_class: type[BaseAlgorithm], run: Path) -> bool:
 
 
 def make_model(
-    cfg: TrainConfig, env: SearchVecEnv | VecPreviousAction, lookup: dict | None, run: Path, seed: int
+    cfg: TrainConfig,
+    env: SearchVecEnv | VecPreviousAction,
+    lookup: dict | None,
+    run: Path,
+    seed: int,
+    reference: bool = False,
 ) -> BaseAlgorithm:
     """A new learner of ``cfg.algorithm`` (the settings' fields are its own argument names).
 
@@ -403,6 +409,8 @@ def make_model(
         The seed's folder (TensorBoard logs go to ``run/tb``).
     seed
         Seeds the learner.
+    reference
+        Build the reference learner (:mod:`sb3_drqn.reference`, for ``avos bench learn --reference`` only).
     """
     if cfg.net.auxiliary and cfg.algorithm != "pqn":
         raise AvosError(
@@ -410,12 +418,13 @@ def make_model(
         )
     kwargs = {**policy_kwargs(cfg.net), "lookup_tables": lookup}
     common = dict(policy_kwargs=kwargs, tensorboard_log=str(run / "tb"), seed=seed, device=cfg.train.device)
+    policy, pqn = (ReferencePolicy, ReferencePQN) if reference else ("MultiInputLstmPolicy", PQN)
     if cfg.algorithm == "drqn":
-        return DRQN("MultiInputLstmPolicy", env, **cfg.drqn.model_dump(), **common)
+        return DRQN(policy, env, **cfg.drqn.model_dump(), **common)
     settings = cfg.pqn.model_dump(exclude={"learning_rate", "learning_rate_decay"})
     rate = cfg.pqn.learning_rate
     schedule = LinearSchedule(rate, 0.0, 1.0) if cfg.pqn.learning_rate_decay else rate
-    return PQN("MultiInputLstmPolicy", env, learning_rate=schedule, **settings, **common)
+    return pqn(policy, env, learning_rate=schedule, **settings, **common)
 
 
 def lookup_paths(env: SearchVecEnv, store) -> dict[str, str] | None:

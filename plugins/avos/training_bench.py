@@ -1,7 +1,8 @@
 """How fast a config learns on a real store (`avos bench learn`): env steps consumed and gradient samples per second.
 
 A learner is timed from its first gradient step on (DRQN first fills its replay memories, PQN its first rollout),
-without validation or checkpoints, in this process with the config's torch threads.
+without validation or checkpoints, in this process with the config's torch threads. With ``profile=True`` the
+timed stretch also records where the time of its iterations goes (:class:`sb3_drqn.profiling.SectionTimes`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch as th
+from sb3_drqn.profiling import SectionTimes
 from stable_baselines3.common.callbacks import BaseCallback
 
 from avos.config import load_config
@@ -24,9 +26,11 @@ class LearningSpeed:
 
     algorithm: str
     seconds: float  #: wall time of the timed stretch
+    cpu_seconds: float  #: CPU time of this process in it (all threads)
     env_steps: int  #: environment steps collected in it (all envs)
     gradient_samples: int  #: (step, sequence) pairs that entered a loss in it
     updates: int  #: gradient steps in it
+    sections: SectionTimes | None = None  #: where its time went, with ``profile=True``
 
     @property
     def env_steps_per_second(self) -> float:
@@ -38,22 +42,26 @@ class LearningSpeed:
 
 
 class _Stopwatch(BaseCallback):
-    """Starts at the first gradient step, stops training ``seconds`` later."""
+    """Starts at the first gradient step, stops training ``seconds`` later; with ``profile``, times the sections
+    of the learner's iterations in between."""
 
-    def __init__(self, seconds: float):
+    def __init__(self, seconds: float, profile: bool = False):
         super().__init__()
         self.seconds = seconds
-        self.start: tuple[float, int, int, int] | None = None
-        self.end: tuple[float, int, int, int] | None = None
+        self.profile = profile
+        self.start: tuple[float, float, int, int, int] | None = None
+        self.end: tuple[float, float, int, int, int] | None = None
 
-    def _reading(self) -> tuple[float, int, int, int]:
+    def _reading(self) -> tuple[float, float, int, int, int]:
         m = self.model
-        return time.perf_counter(), m.num_timesteps, m.gradient_samples, m._n_updates
+        return time.perf_counter(), time.process_time(), m.num_timesteps, m.gradient_samples, m._n_updates
 
     def _on_step(self) -> bool:
         if self.start is None:
             if self.model._n_updates > 0:
                 self.start = self._reading()
+                if self.profile:
+                    self.model.timings = SectionTimes()
             return True
         if time.perf_counter() - self.start[0] >= self.seconds:
             self.end = self._reading()
@@ -62,7 +70,13 @@ class _Stopwatch(BaseCallback):
 
 
 def learning_speed(
-    config: str | Path, store: str | Path, seconds: float = 60.0, overrides: list[str] | None = None, seed: int = 0
+    config: str | Path,
+    store: str | Path,
+    seconds: float = 60.0,
+    overrides: list[str] | None = None,
+    seed: int = 0,
+    profile: bool = False,
+    reference: bool = False,
 ) -> LearningSpeed:
     """Time ``seconds`` of learning of a training config on ``store``, after its warm-up.
 
@@ -78,14 +92,22 @@ def learning_speed(
         ``key=value`` settings over the config.
     seed
         Seeds the envs and the learner.
+    profile
+        Also record the time of each section of the learner's iterations (PQN and DRQN name theirs).
+    reference
+        Time the reference PQN learner (:mod:`sb3_drqn.reference`, the implementation before it was made fast)
+        instead of PQN, for a comparison in the same run.
     """
     cfg = load_config(TrainConfig, config, overrides)
     if cfg.train.threads is not None:
         th.set_num_threads(cfg.train.threads)
     env, lookup = training_env(cfg, store, seed)
     with tempfile.TemporaryDirectory() as run:
-        model = make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(run), seed)
-        watch = _Stopwatch(seconds)
+        model = make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(run), seed, reference)
+        watch = _Stopwatch(seconds, profile)
         model.learn(10**12, callback=watch)
-    (t0, steps0, samples0, updates0), (t1, steps1, samples1, updates1) = watch.start, watch.end
-    return LearningSpeed(cfg.algorithm, t1 - t0, steps1 - steps0, samples1 - samples0, updates1 - updates0)
+    (t0, c0, steps0, samples0, updates0), (t1, c1, steps1, samples1, updates1) = watch.start, watch.end
+    algorithm = f"{cfg.algorithm} (reference)" if reference else cfg.algorithm
+    return LearningSpeed(
+        algorithm, t1 - t0, c1 - c0, steps1 - steps0, samples1 - samples0, updates1 - updates0, model.timings
+    )

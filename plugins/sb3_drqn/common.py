@@ -4,6 +4,7 @@ loading a model trained on index observations as one that takes the table rows t
 from __future__ import annotations
 
 import pathlib
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -16,6 +17,7 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 
 from sb3_drqn.policies import RecurrentDuelingQPolicy, check_observation_space
+from sb3_drqn.profiling import SectionTimes
 
 Model = TypeVar("Model", bound=BaseAlgorithm)
 
@@ -54,6 +56,11 @@ class RecurrentQMixin:
     device: th.device
     _n_updates: int
     gradient_samples: int  #: (step, sequence) pairs that have entered a loss: what the learner has trained on
+    timings: SectionTimes | None = None  #: set to time the sections of each iteration (``avos bench learn --profile``)
+
+    def _section(self, name: str) -> AbstractContextManager:
+        """A context timing its block under ``name`` in :attr:`timings` (nothing when that is None)."""
+        return nullcontext() if self.timings is None else self.timings.section(name)
 
     def _setup_learn(
         self,
@@ -87,11 +94,13 @@ class RecurrentQMixin:
     def _gradient_step(self, loss: th.Tensor, samples: int) -> float:
         """One optimizer step on ``loss`` (gradients clipped to ``max_grad_norm``) over ``samples`` trained steps;
         returns the loss."""
-        self.policy.optimizer.zero_grad()
-        loss.backward()
-        if self.max_grad_norm is not None:
-            th.nn.utils.clip_grad_norm_(self.policy.q_net.parameters(), self.max_grad_norm)
-        self.policy.optimizer.step()
+        with self._section("backward"):
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+        with self._section("optimiser"):
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(self.policy.q_net.parameters(), self.max_grad_norm)
+            self.policy.optimizer.step()
         self._n_updates += 1
         self.gradient_samples += samples
         return loss.item()

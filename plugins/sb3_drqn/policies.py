@@ -47,6 +47,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.preprocessing import get_flattened_obs_dim, preprocess_obs
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
+from torch.nn import functional as F
 
 #: The key under which a non-Dict observation appears in per-key settings (branches, noise, dropout).
 SINGLE_KEY = "obs"
@@ -313,13 +314,14 @@ class RecurrentDuelingQNetwork(nn.Module):
         return self.lstm.num_layers, self.lstm.hidden_size
 
     def _flat_inputs(self, obs: dict[str, th.Tensor], lead: tuple[int, ...]) -> dict[str, th.Tensor]:
-        """Preprocess (one-hot, image scaling, table lookup) each key and flatten it to ``(*lead, dim)``."""
+        """Preprocess (one-hot, image scaling) each key and flatten it to ``(*lead, dim)``; a lookup key stays a
+        ``(*lead, 1)`` row number (its branch gathers the rows, :meth:`_branch`)."""
         n = int(np.prod(lead))
         space = self.observation_space
         parts = {}
         for key, value in obs.items():
             if key in self.lookup_keys:
-                parts[key] = self.lookup.gather(key, value.reshape(*lead, 1))
+                parts[key] = value.reshape(*lead, 1)
                 continue
             sub = space[key] if isinstance(space, spaces.Dict) else space
             value = value.reshape(n, *value.shape[len(lead) :])
@@ -338,10 +340,26 @@ class RecurrentDuelingQNetwork(nn.Module):
             x = x * (keep / (1.0 - p))
         return x
 
-    def _encode(self, key: str, x: th.Tensor) -> th.Tensor:
-        """A key's flattened input, regularised and (for ``row_mlp`` keys) pooled over its rows."""
+    def _branch(self, key: str, x: th.Tensor) -> th.Tensor:
+        """A key's branch output: its flattened input regularised, (for ``row_mlp`` keys) pooled over its rows, and
+        through the branch MLP.
+
+        A lookup key's first Linear layer runs on the distinct table rows of the batch only (a rollout sees few
+        images, many times), and the result is gathered: the same function, as the lookup and the source dropout
+        (a factor per sample) commute with the layer's matrix. With input noise on such a key, every row is
+        gathered instead.
+        """
+        branch = self.branches[key]
+        if key in self.lookup_keys:
+            if self.noise_sigma[key] > 0 or not len(branch):
+                return branch(self._regularise(key, self.lookup.gather(key, x)))
+            first = branch[0]
+            rows, inverse = th.unique(x.reshape(-1).to(th.long), return_inverse=True)
+            projected = F.linear(self.lookup.gather(key, rows.unsqueeze(-1)), first.weight)
+            y = self._regularise(key, projected[inverse.to(projected.device)].reshape(*x.shape[:-1], -1))
+            return branch[1:](y + first.bias)
         x = self._regularise(key, x)
-        return self.row_pools[key](x) if key in self.row_pools else x
+        return branch(self.row_pools[key](x) if key in self.row_pools else x)
 
     def forward(
         self,
@@ -390,7 +408,7 @@ class RecurrentDuelingQNetwork(nn.Module):
         obs = as_dict(obs)
         lead = tuple(next(iter(obs.values())).shape[:2])
         parts = self._flat_inputs(obs, lead)
-        merged = th.cat([self.branches[k](self._encode(k, parts[k])) for k in self.input_keys], dim=-1)
+        merged = th.cat([self._branch(key, parts[key]) for key in self.input_keys], dim=-1)
         lstm_out, lstm_states = self._recur(self.pre_lstm(merged), lstm_states, episode_starts)
         return parts, lstm_out, lstm_states
 
@@ -474,6 +492,8 @@ class RecurrentDuelingQPolicy(BasePolicy):
         Optimizer (Adam by default) and its extra arguments.
     """
 
+    network_class: type[RecurrentDuelingQNetwork] = RecurrentDuelingQNetwork  #: what q_net (and its target) are
+
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -518,7 +538,7 @@ class RecurrentDuelingQPolicy(BasePolicy):
         lookup = LookupTables(self.lookup_tables) if self.lookup_tables else None  # one copy for both networks
 
         def network() -> RecurrentDuelingQNetwork:
-            return RecurrentDuelingQNetwork(observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup)
+            return self.network_class(observation_space, int(action_space.n), **self.net_kwargs, lookup=lookup)
 
         self.q_net = network()
         self.q_net_target = network() if target_network else None

@@ -266,24 +266,26 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
         rollout.initial_states = tuple(s.clone() for s in self._last_lstm_states)
         callback.on_rollout_start()
         for t in range(self.n_steps):
-            with th.no_grad():
+            with th.no_grad(), self._section("acting forward"):
                 obs = as_dict(obs_as_tensor(self._last_obs, self.device))
                 starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
                 q_values, self._last_lstm_states = self.policy.step(obs, self._last_lstm_states, starts)
                 actions = epsilon_greedy(q_values, self.exploration_rate)
-            new_obs, rewards, dones, infos = env.step(actions.cpu().numpy())
-            self.num_timesteps += env.num_envs
-            truncated = dones & np.array([bool(info.get("TimeLimit.truncated", False)) for info in infos])
-            with th.no_grad():
+            with self._section("env step"):
+                new_obs, rewards, dones, infos = env.step(actions.cpu().numpy())
+                self.num_timesteps += env.num_envs
+                truncated = dones & np.array([bool(info.get("TimeLimit.truncated", False)) for info in infos])
+            with th.no_grad(), self._section("truncation values"):
                 rollout.final_values[t] = self._final_values(infos, truncated)
-            for key, value in obs.items():
-                rollout.observations[key][t] = value
-            rollout.episode_starts[t] = starts
-            rollout.actions[t] = actions
-            rollout.values[t] = masked_max(q_values)
-            rollout.rewards[t] = th.as_tensor(rewards, dtype=th.float32, device=self.device) * self.reward_scale
-            rollout.truncated[t] = th.as_tensor(truncated, device=self.device)
-            rollout.terminated[t] = th.as_tensor(dones & ~truncated, device=self.device)
+            with self._section("rollout copies"):
+                for key, value in obs.items():
+                    rollout.observations[key][t] = value
+                rollout.episode_starts[t] = starts
+                rollout.actions[t] = actions
+                rollout.values[t] = masked_max(q_values)
+                rollout.rewards[t] = th.as_tensor(rewards, dtype=th.float32, device=self.device) * self.reward_scale
+                rollout.truncated[t] = th.as_tensor(truncated, device=self.device)
+                rollout.terminated[t] = th.as_tensor(dones & ~truncated, device=self.device)
 
             callback.update_locals(locals())
             if not callback.on_step():
@@ -351,25 +353,28 @@ class PQN(RecurrentQMixin, BaseAlgorithm):
     def train(self) -> None:
         """``n_epochs`` passes of minibatch updates over the current rollout."""
         rollout = self.rollout
-        returns = self.rollout_returns()
+        with self._section("Q(λ) returns"):
+            returns = self.rollout_returns()
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         net = self.policy.q_net
         losses, auxiliary = [], []
         for _ in range(self.n_epochs):
             for envs in self.minibatches():
-                obs = {key: value[:, envs] for key, value in rollout.observations.items()}
-                states = tuple(s[:, envs] for s in rollout.initial_states)
-                starts = rollout.episode_starts[:, envs]
-                if net.auxiliary_head is None:
-                    q_values, _ = net(obs, states, starts)
-                    extra = 0.0
-                else:
-                    q_values, predicted, target = net.q_and_auxiliary(obs, states, starts)
-                    extra = F.mse_loss(predicted, target)
-                    auxiliary.append(extra.item())
-                taken = q_values.gather(-1, rollout.actions[:, envs].unsqueeze(-1)).squeeze(-1)
-                loss = LOSSES[self.loss](taken, returns[:, envs]) + self.auxiliary_coef * extra
+                with self._section("minibatch copies"):
+                    obs = {key: value[:, envs] for key, value in rollout.observations.items()}
+                    states = tuple(s[:, envs] for s in rollout.initial_states)
+                    starts = rollout.episode_starts[:, envs]
+                with self._section("BPTT forward"):
+                    if net.auxiliary_head is None:
+                        q_values, _ = net(obs, states, starts)
+                        extra = 0.0
+                    else:
+                        q_values, predicted, target = net.q_and_auxiliary(obs, states, starts)
+                        extra = F.mse_loss(predicted, target)
+                        auxiliary.append(extra.item())
+                    taken = q_values.gather(-1, rollout.actions[:, envs].unsqueeze(-1)).squeeze(-1)
+                    loss = LOSSES[self.loss](taken, returns[:, envs]) + self.auxiliary_coef * extra
                 losses.append(self._gradient_step(loss, taken.numel()))
         self.policy.set_training_mode(False)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
