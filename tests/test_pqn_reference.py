@@ -34,7 +34,8 @@ class ChainEnv(gym.Env):
     def _obs(self):
         self.row = int(self.np_random.integers(ROWS))
         allowed = np.array([1, 1, self.row % 2 == 0], np.float32)
-        return {"row": np.array([self.row]), "x": self.np_random.uniform(-1, 1, 2).astype(np.float32), "allowed": allowed}
+        x = self.np_random.uniform(-1, 1, 2).astype(np.float32)
+        return {"row": np.array([self.row]), "x": x, "allowed": allowed}
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

@@ -49,6 +49,8 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_drqn.lstm import lstm_with_resets
+
 #: The key under which a non-Dict observation appears in per-key settings (branches, noise, dropout).
 SINGLE_KEY = "obs"
 
@@ -429,24 +431,14 @@ class RecurrentDuelingQNetwork(nn.Module):
     def _recur(
         self, x: th.Tensor, lstm_states: LSTMStates | None, episode_starts: th.Tensor | None
     ) -> tuple[th.Tensor, LSTMStates]:
-        """The LSTM over ``(seq_len, batch, features)``, reset where ``episode_starts`` is set.
-
-        Steps between two resets (of any sequence in the batch) go through the LSTM in one call.
-        """
+        """The LSTM over ``(seq_len, batch, features)``, reset where ``episode_starts`` is set (in one pass, see
+        :mod:`sb3_drqn.lstm`)."""
         if episode_starts is None:
             return self.lstm(x, lstm_states)
         if lstm_states is None:
             zeros = x.new_zeros(self.lstm.num_layers, x.shape[1], self.lstm.hidden_size)
             lstm_states = (zeros, zeros.clone())
-        cuts = th.nonzero(episode_starts.detach().reshape(x.shape[0], -1).any(dim=1)).flatten().tolist()
-        bounds = sorted({0, *cuts, x.shape[0]})
-        outputs = []
-        for begin, end in zip(bounds[:-1], bounds[1:], strict=False):
-            if begin in cuts:
-                lstm_states = reset_states(lstm_states, episode_starts[begin])
-            out, lstm_states = self.lstm(x[begin:end], lstm_states)
-            outputs.append(out)
-        return th.cat(outputs), lstm_states
+        return lstm_with_resets(self.lstm, x, lstm_states, episode_starts.detach())
 
     def action_mask(self, obs: dict[str, th.Tensor]) -> th.Tensor | None:
         """Boolean allowed-action mask ``(*lead, n_actions)`` of flattened inputs; None without a mask key."""
