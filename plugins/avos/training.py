@@ -412,6 +412,8 @@ def make_model(
     reference
         Build the reference learner (:mod:`sb3_drqn.reference`, for ``avos bench learn --reference`` only).
     """
+    if cfg.train.device.startswith("cuda") and not th.cuda.is_available():
+        raise AvosError(f"train.device: {cfg.train.device}, but torch finds no CUDA GPU here; set train.device: cpu.")
     if cfg.net.auxiliary and cfg.algorithm != "pqn":
         raise AvosError(
             "net.auxiliary: only PQN trains the auxiliary head; set algorithm: pqn or net.auxiliary: false."

@@ -1,0 +1,56 @@
+"""`avos bench learn`'s measurement (with its profile and the reference learner) and PQN's train.device."""
+
+import pytest
+import torch
+from avos import AvosError
+from avos.env.synthetic import write_synthetic_store
+from avos.training_bench import learning_speed
+
+torch.set_num_threads(1)
+PQN_TINY = ["train.n_envs=8", "pqn.n_steps=8", "pqn.n_minibatches=2", "env.budget=20"]
+SECTIONS = {"acting forward", "env step", "truncation values", "rollout copies", "Q(λ) returns", "minibatch copies",
+            "BPTT forward", "backward", "optimiser"}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("store")
+    return write_synthetic_store(root / "store", {"train": ["Home_001_1", "Home_002_1"]})
+
+
+@pytest.mark.parametrize("reference", [False, True], ids=["pqn", "reference"])
+def test_the_profile_names_every_section_and_fits_in_the_timed_stretch(store, reference):
+    speed = learning_speed("configs/pqn.yaml", store, 1.0, PQN_TINY, profile=True, reference=reference)
+    assert speed.algorithm == ("pqn (reference)" if reference else "pqn")
+    assert speed.updates > 0 and speed.env_steps > 0 and speed.cpu_seconds > 0
+    assert set(speed.sections.wall) == SECTIONS
+    assert 0 < sum(speed.sections.wall.values()) <= speed.seconds
+    assert learning_speed("configs/pqn.yaml", store, 0.2, PQN_TINY).sections is None
+
+
+def test_cuda_is_refused_in_one_line_where_torch_finds_none(store, monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(
+        AvosError, match=r"^train.device: cuda, but torch finds no CUDA GPU here; set train.device: cpu.$"
+    ):
+        learning_speed("configs/pqn.yaml", store, 0.2, [*PQN_TINY, "train.device=cuda"])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
+def test_pqn_rolls_out_and_updates_on_the_gpu(store, tmp_path):
+    from pathlib import Path
+
+    from avos.config import load_config
+    from avos.training import TrainConfig, agent_view, input_keys, make_model, training_env
+
+    cfg = load_config(TrainConfig, "configs/pqn.yaml", [*PQN_TINY, "train.device=cuda"])
+    env, lookup = training_env(cfg, store, 0)
+    model = make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(tmp_path), 0)
+    before = [p.detach().clone() for p in model.policy.q_net.parameters()]
+    model.learn(8 * 8 * 3)
+    assert model._n_updates > 0
+    assert all(t.is_cuda for t in model.rollout.observations.values()) and model.rollout.values.is_cuda
+    assert model.policy.q_net.lookup.table("view").is_cuda
+    after = list(model.policy.q_net.parameters())
+    assert all(p.is_cuda for p in after) and any(not torch.equal(a, b) for a, b in zip(after, before, strict=True))
+    assert torch.isfinite(model.rollout.values).all()
