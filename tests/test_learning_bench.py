@@ -54,3 +54,17 @@ def test_pqn_rolls_out_and_updates_on_the_gpu(store, tmp_path):
     after = list(model.policy.q_net.parameters())
     assert all(p.is_cuda for p in after) and any(not torch.equal(a, b) for a, b in zip(after, before, strict=True))
     assert torch.isfinite(model.rollout.values).all()
+
+
+def test_cli_bench_learn_shows_both_learners_and_their_profiles(store):
+    from typer.testing import CliRunner
+
+    from avos_cli.main import app
+
+    args = ["bench", "learn", "--store", str(store), "--config", "configs/pqn.yaml", "--seconds", "0.5",
+            "--repeats", "1", "--reference", "--profile", *(a for s in PQN_TINY for a in ("--set", s))]  # fmt: skip
+    result = CliRunner().invoke(app, args, env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert "pqn (reference)" in result.output and "CPU s per 1M steps" in result.output
+    assert "Where pqn's time goes" in result.output and "Where pqn (reference)'s time goes" in result.output
+    assert "BPTT forward" in result.output and "rest (callbacks, logging)" in result.output
