@@ -93,7 +93,8 @@ def learning_speed(
     seed
         Seeds the envs and the learner.
     profile
-        Also record the time of each section of the learner's iterations (PQN and DRQN name theirs).
+        Also record the time of each section of the learner's iterations (PQN names them all; DRQN its backward
+        pass and optimiser).
     reference
         Time the reference PQN learner (:mod:`sb3_drqn.reference`, the implementation before it was made fast)
         instead of PQN, for a comparison in the same run.
