@@ -81,7 +81,7 @@ nav:
       - Held-out validation and larger worlds: guides/generalisation.md
       - Success against the number of training scans: guides/scaling.md
       - How the intervals are computed: guides/statistics.md
-      # - Learner speed: guides/learner-speed.md
+      - Learner speed: guides/learner-speed.md
   - Departures from the paper: departures.md
   - Results:
       - results/index.md
