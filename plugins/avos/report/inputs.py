@@ -33,6 +33,11 @@ DIFFICULTY_ORDER = ("simple", "medium", "hard")
 TASK_COLUMNS = ("task", "scan", "object", "start")  # what names a task in an episodes.csv
 
 
+def task_key(row: dict) -> tuple:
+    """The task an episodes.csv row played (its :data:`TASK_COLUMNS`), the key that pairs methods' episodes."""
+    return tuple(row.get(c) for c in TASK_COLUMNS)
+
+
 @dataclass(frozen=True)
 class EvalOutput:
     """One evaluation's output folder: its summary and the episodes of the CSV behind it (None when missing)."""

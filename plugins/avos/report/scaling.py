@@ -40,7 +40,7 @@ from avos.evaluation.names import method_label, method_order
 from avos.fileio import write_text_atomic
 from avos.policy import parse_method
 from avos.report.build import Block, render_html, render_markdown
-from avos.report.inputs import PROPOSAL_LABELS, TASK_COLUMNS, EvalOutput, collect_outputs, proposal_label
+from avos.report.inputs import PROPOSAL_LABELS, EvalOutput, collect_outputs, proposal_label, task_key
 from avos.report.intervals import seeds_interval
 from avos.report.outcomes import outcome_cells
 from avos.report.tables import Cell, Table, fmt_rate, rate_cell
@@ -101,15 +101,13 @@ class Episodes:
 
     @property
     def rate(self) -> Rate:
-        return Rate.of_episodes(
-            [r["success"] for r in self.rows], [tuple(r.get(c) for c in TASK_COLUMNS) for r in self.rows]
-        )
+        return Rate.of_episodes([r["success"] for r in self.rows], [task_key(r) for r in self.rows])
 
     def per_task(self) -> dict[tuple, float]:
         """Task → the share of its episodes (repeats) that succeed."""
         outcomes: dict[tuple, list[bool]] = {}
         for r in self.rows:
-            outcomes.setdefault(tuple(r.get(c) for c in TASK_COLUMNS), []).append(r["success"])
+            outcomes.setdefault(task_key(r), []).append(r["success"])
         return {k: sum(v) / len(v) for k, v in outcomes.items()}
 
 

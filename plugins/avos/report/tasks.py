@@ -3,7 +3,7 @@ the inputs: :attr:`avos.report.inputs.EvalOutput.rows`)."""
 
 from __future__ import annotations
 
-from avos.report.inputs import TASK_COLUMNS, EvalOutput
+from avos.report.inputs import EvalOutput, task_key
 from avos.report.tables import Contest
 
 
@@ -32,8 +32,7 @@ def task_outcomes(contest: Contest, method: str) -> dict[tuple, list[bool]] | No
     outcomes: dict[tuple, list[bool]] = {}
     for r in rows:
         if all(r.get(k) == v for k, v in contest.where.items()) and all(r[k] < v for k, v in contest.below.items()):
-            key = tuple(r.get(c) for c in TASK_COLUMNS)
-            outcomes.setdefault(key, []).append(succeeded(r, contest.results.protocol, source.summary.budget))
+            outcomes.setdefault(task_key(r), []).append(succeeded(r, contest.results.protocol, source.summary.budget))
     return outcomes
 
 
