@@ -23,7 +23,11 @@ def train_command(
         None, "--config", help="configs/pqn.yaml or quick.yaml (CPU), paper.yaml (GPU) or ci.yaml."
     ),
     set_: list[str] = typer.Option(None, "--set", help="Override a config key, e.g. --set train.total_steps=1000."),
-    seeds: int = typer.Option(1, help="Train this many seeds; keep the best on validation tasks (the paper: 3)."),
+    seeds: int = typer.Option(
+        None,
+        help="Train this many seeds; keep the best on validation tasks (the paper: 3). Default 1; with --resume, "
+        "the run's own, and a larger number adds seeds.",
+    ),
     resume: Path = typer.Option(None, "--resume", help="Continue the run in this folder from its checkpoints."),
     workers: int = typer.Option(1, help="Seeds trained at once, one process each (quick config: 1 per core)."),
     executor: str = EXECUTOR,

@@ -87,6 +87,21 @@ def test_resume_continues_the_same_run(store, tmp_path, previous_action):
     assert takes == previous_action  # the resumed run keeps its own config's inputs
 
 
+def test_resume_with_more_seeds_adds_them(store, tmp_path):
+    short = TINY + ["train.total_steps=200"]
+    both = train("configs/ci.yaml", store, tmp_path / "both", short, seeds=2)
+    run = tmp_path / "grown"
+    train("configs/ci.yaml", store, run, short)
+    one = (run / "seed_0" / "done.json").read_text()
+    grown = train(None, None, run, seeds=2, resume=True)
+    assert json.loads((run / "run.json").read_text())["seeds"] == 2
+    assert (run / "seed_0" / "done.json").read_text() == one  # the first seed is kept as it was, not retrained
+    assert learned(run / "seed_1" / "curve.csv") == learned(tmp_path / "both" / "seed_1" / "curve.csv")
+    assert grown["kept_seed"] == both["kept_seed"]  # chosen among all the seeds
+    with pytest.raises(AvosError, match="the run has 2 seeds; --seeds 1 cannot take seeds away"):
+        train(None, None, run, seeds=1, resume=True)
+
+
 def test_refusals(store, tmp_path):
     with pytest.raises(AvosError, match="unknown config key 'drqn.learning_rat'"):
         train("configs/ci.yaml", store, tmp_path / "a", ["drqn.learning_rat=1"])

@@ -515,7 +515,7 @@ def train(
     store: str | Path | None,
     out: str | Path,
     overrides: list[str] | None = None,
-    seeds: int = 1,
+    seeds: int | None = None,
     resume: bool = False,
     on_progress: Callable[[int, dict], None] | None = None,
     workers: int = 1,
@@ -542,7 +542,8 @@ def train(
     overrides
         ``key=value`` settings over the config.
     seeds
-        Agents to train, seeds ``train.seed`` .. ``train.seed + seeds - 1``.
+        Agents to train, seeds ``train.seed`` .. ``train.seed + seeds - 1`` (None: 1). On resume, None keeps the
+        run's seeds and a larger number adds seeds to it (the kept seed is then chosen among all of them).
     resume
         Continue the run in ``out`` from its checkpoints.
     on_progress
@@ -565,7 +566,11 @@ def train(
             raise AvosError(f"{out}: no config.yaml, so there is no run to resume; start one with --out {out}.")
         cfg = load_config(TrainConfig, out / "config.yaml", overrides)
         recorded = _read_json(out / "run.json")
-        seeds = recorded.get("seeds", seeds)
+        had = recorded.get("seeds", 1)
+        if seeds is not None and seeds < had:
+            raise AvosError(f"{out / 'run.json'}: the run has {had} seeds; --seeds {seeds} cannot take seeds away "
+                            "(give a larger number to add seeds, or none to resume as it is).")  # fmt: skip
+        seeds = max(seeds or 0, had)
         store = store or recorded.get("store")
         if store is None:
             raise AvosError(f"{out / 'run.json'}: the run records no store; give it with --store.")
@@ -575,6 +580,7 @@ def train(
         if (out / "config.yaml").is_file():
             raise AvosError(f"{out}: a run is already there; use --resume {out} or another --out.")
         cfg = load_config(TrainConfig, config, overrides)
+        seeds = seeds or 1
     cpus, gpus = seed_resources(cfg, executor, ray_address)
     opened = open_store(store)  # refuses a folder that is no store, or splits that share a scan, before any work
     splits = {split: list(scans) for split, scans in opened.splits.items()}
@@ -589,6 +595,8 @@ def train(
         run_info = {"seeds": seeds, "store": str(Path(store).resolve()), "proposals": opened.proposals,
                     "algorithm": cfg.algorithm, "splits": splits, "validation": validation}  # fmt: skip
         write_json_atomic(out / "run.json", run_info)
+    elif seeds > had:
+        write_json_atomic(out / "run.json", recorded | {"seeds": seeds})  # the added seeds, recorded before they train
     workers = min(workers, seeds)  # one seed trains in this process, like workers=1
     seed_list = [cfg.train.seed + k for k in range(seeds)]
     with progress_channel(on_progress, workers, executor, ray_address) as reporter:
