@@ -27,16 +27,21 @@ def bench_learn_command(
         False, help="Also time the reference PQN learner (the implementation before it was made fast), interleaved."
     ),
     profile: bool = typer.Option(False, help="Also show where each learner's iteration time goes, per section."),
+    flops: bool = typer.Option(
+        False,
+        help="Also count each learner's FLOPs per env step (in a separate stretch) and the speed they allow at this "
+        "machine's float32 matrix-product peak on the config's threads.",
+    ),
 ) -> None:
     """How fast each config learns: env steps consumed and gradient samples per second (medians)."""
-    from avos.training_bench import learning_speed
+    from avos.training_bench import learning_flops, learning_speed
 
     load_before = os.getloadavg()[0]
     learners = [False, True] if reference else [False]
     table = Table(title=f"Learning speed on {store} (medians of {repeats} × {seconds:g} s)")
     for column in ("config", "algorithm", "env steps/s", "CPU s per 1M steps", "gradient samples/s", "updates/s"):
         table.add_column(column)
-    profiles = []
+    profiles, bounds = [], []
     with progress() as bar:
         task = bar.add_task("timing", total=len(config) * repeats * len(learners), status="")
         for path in config:
@@ -58,9 +63,16 @@ def bench_learn_command(
                 )
                 if profile:
                     profiles.append((path.name, timed))
+                if flops:
+                    bar.update(task, status=f"{path.name} counting FLOPs{' reference' if learner else ''}")
+                    counted = learning_flops(path, store, 20_000, set_, 0, learner)
+                    speed = statistics.median(r.env_steps_per_second for r in timed)
+                    bounds.append((path.name, timed[0].algorithm, counted, speed))
     console.print(table)
     for name, timed in profiles:
         console.print(_profile_table(name, timed))
+    if bounds:
+        console.print(_bound_table(bounds))
     console.print(
         f"one process, the config's torch threads; timed from the first gradient step; load average "
         f"{load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
@@ -95,6 +107,29 @@ def _profile_table(config: str, runs) -> Table:
         "100%",
     )
     return table
+
+
+def _bound_table(bounds: list[tuple[str, str, float, float]]) -> Table:
+    """Each learner's FLOPs per env step against this machine's matrix-product peak: the speed the same work
+    could reach if every product ran at the peak (the element-wise work and Python not counted)."""
+    from sb3_drqn.profiling import matmul_peak
+
+    peak = matmul_peak()  # on the threads the last config set: both PQN configs use 1
+    table = Table(title=f"Arithmetic bound: float32 matrix-product peak {peak / 1e9:.1f} GFLOP/s on {_threads()}")
+    for column in ("config", "algorithm", "MFLOP per env step", "GFLOP/s reached", "share of peak",
+                   "env steps/s at the peak"):  # fmt: skip
+        table.add_column(column)
+    for name, algorithm, per_step, speed in bounds:
+        table.add_row(name, algorithm, f"{per_step / 1e6:.2f}", f"{per_step * speed / 1e9:.1f}",
+                      f"{per_step * speed / peak:.0%}", f"{peak / per_step:,.0f}")  # fmt: skip
+    return table
+
+
+def _threads() -> str:
+    import torch
+
+    count = torch.get_num_threads()
+    return f"{count} thread{'s' * (count != 1)}"
 
 
 def _run_one_thread(algorithm: str, steps, seed: int, eval_every, episodes: int, seconds, on_eval):

@@ -4,7 +4,8 @@ import pytest
 import torch
 from avos import AvosError
 from avos.env.synthetic import write_synthetic_store
-from avos.training_bench import learning_speed
+from avos.training_bench import learning_flops, learning_speed
+from sb3_drqn.profiling import flop_counter, matmul_peak
 
 torch.set_num_threads(1)
 PQN_TINY = ["train.n_envs=8", "pqn.n_steps=8", "pqn.n_minibatches=2", "env.budget=20"]
@@ -26,6 +27,27 @@ def test_the_profile_names_every_section_and_fits_in_the_timed_stretch(store, re
     assert set(speed.sections.wall) == SECTIONS
     assert 0 < sum(speed.sections.wall.values()) <= speed.seconds
     assert learning_speed("configs/pqn.yaml", store, 0.2, PQN_TINY).sections is None
+
+
+def test_the_flop_counter_counts_the_cpu_lstm_by_hand():
+    lstm, x = torch.nn.LSTM(8, 16, num_layers=2), torch.randn(5, 3, 8)  # 5 steps of 3 sequences
+    forward = 2 * 5 * 3 * ((64 * 8 + 64 * 16) + (64 * 16 + 64 * 16))  # per layer: input and recurrent products
+    with flop_counter() as counted:
+        with torch.no_grad():
+            lstm(x)
+    assert counted.get_total_flops() == forward
+    with flop_counter() as counted:
+        lstm(x)[0].sum().backward()
+    assert counted.get_total_flops() == 3 * forward  # the backward pass twice the forward's products
+
+
+def test_flops_per_env_step_grow_by_one_update_per_epoch(store):
+    per_step = [learning_flops("configs/pqn.yaml", store, 256, [*PQN_TINY, f"pqn.n_epochs={k}"]) for k in (1, 2, 3)]
+    acting = per_step[0] - (per_step[1] - per_step[0])
+    assert acting > 0 and per_step[2] - per_step[1] == pytest.approx(per_step[1] - per_step[0], rel=0.05)
+    # the reference learner runs the lookup keys' first layer on every gathered row, not on the distinct ones
+    assert learning_flops("configs/pqn.yaml", store, 256, PQN_TINY, reference=True) > per_step[1]
+    assert matmul_peak((64,), 0.05) > 0
 
 
 def test_cuda_is_refused_in_one_line_where_torch_finds_none(store, monkeypatch):
@@ -62,9 +84,10 @@ def test_cli_bench_learn_shows_both_learners_and_their_profiles(store):
     from avos_cli.main import app
 
     args = ["bench", "learn", "--store", str(store), "--config", "configs/pqn.yaml", "--seconds", "0.5",
-            "--repeats", "1", "--reference", "--profile", *(a for s in PQN_TINY for a in ("--set", s))]  # fmt: skip
+            "--repeats", "1", "--reference", "--profile", "--flops", *(a for s in PQN_TINY for a in ("--set", s))]  # fmt: skip
     result = CliRunner().invoke(app, args, env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     assert "pqn (reference)" in result.output and "CPU s per 1M steps" in result.output
     assert "Where pqn's time goes" in result.output and "Where pqn (reference)'s time goes" in result.output
     assert "BPTT forward" in result.output and "rest (callbacks, logging)" in result.output
+    assert "Arithmetic bound" in result.output and "MFLOP per env step" in result.output

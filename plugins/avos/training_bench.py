@@ -3,17 +3,22 @@
 A learner is timed from its first gradient step on (DRQN first fills its replay memories, PQN its first rollout),
 without validation or checkpoints, in this process with the config's torch threads. With ``profile=True`` the
 timed stretch also records where the time of its iterations goes (:class:`sb3_drqn.profiling.SectionTimes`).
+:func:`learning_flops` counts the floating-point work of an env step in a separate stretch (counting slows it).
 """
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch as th
-from sb3_drqn.profiling import SectionTimes
+from sb3_drqn import PQN
+from sb3_drqn.profiling import SectionTimes, flop_counter
 from stable_baselines3.common.callbacks import BaseCallback
 
 from avos.config import load_config
@@ -42,13 +47,15 @@ class LearningSpeed:
 
 
 class _Stopwatch(BaseCallback):
-    """Starts at the first gradient step, stops training ``seconds`` later; with ``profile``, times the sections
-    of the learner's iterations in between."""
+    """Starts at the first gradient step, stops training ``seconds`` (or ``env_steps``) later; with ``profile``,
+    times the sections of the learner's iterations in between, and with ``counter`` counts their FLOPs."""
 
-    def __init__(self, seconds: float, profile: bool = False):
+    def __init__(self, seconds: float, profile: bool = False, env_steps: float = math.inf, counter=None):
         super().__init__()
         self.seconds = seconds
         self.profile = profile
+        self.env_steps = env_steps
+        self.counter = counter
         self.start: tuple[float, float, int, int, int] | None = None
         self.end: tuple[float, float, int, int, int] | None = None
 
@@ -62,11 +69,31 @@ class _Stopwatch(BaseCallback):
                 self.start = self._reading()
                 if self.profile:
                     self.model.timings = SectionTimes()
+                if self.counter is not None:
+                    self.counter.__enter__()
             return True
-        if time.perf_counter() - self.start[0] >= self.seconds:
-            self.end = self._reading()
+        now = self._reading()
+        if now[0] - self.start[0] >= self.seconds or now[2] - self.start[2] >= self.env_steps:
+            if self.counter is not None:
+                self.counter.__exit__(None, None, None)
+            self.end = now
             return False
         return True
+
+
+@contextmanager
+def _learner(config, store, overrides, seed: int, reference: bool) -> Iterator[tuple[object, str]]:
+    """A config's model on ``store``'s training envs with the config's torch threads, in a scratch run folder;
+    yields the model and the algorithm's name for the tables."""
+    cfg = load_config(TrainConfig, config, overrides)
+    if cfg.train.threads is not None:
+        th.set_num_threads(cfg.train.threads)
+    env, lookup = training_env(cfg, store, seed)
+    with tempfile.TemporaryDirectory() as run:
+        yield (
+            make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(run), seed, reference),
+            (f"{cfg.algorithm} (reference)" if reference else cfg.algorithm),
+        )
 
 
 def learning_speed(
@@ -99,16 +126,32 @@ def learning_speed(
         Time the reference PQN learner (:mod:`sb3_drqn.reference`, the implementation before it was made fast)
         instead of PQN, for a comparison in the same run.
     """
-    cfg = load_config(TrainConfig, config, overrides)
-    if cfg.train.threads is not None:
-        th.set_num_threads(cfg.train.threads)
-    env, lookup = training_env(cfg, store, seed)
-    with tempfile.TemporaryDirectory() as run:
-        model = make_model(cfg, agent_view(env, input_keys(cfg.net)), lookup, Path(run), seed, reference)
+    with _learner(config, store, overrides, seed, reference) as (model, algorithm):
         watch = _Stopwatch(seconds, profile)
         model.learn(10**12, callback=watch)
     (t0, c0, steps0, samples0, updates0), (t1, c1, steps1, samples1, updates1) = watch.start, watch.end
-    algorithm = f"{cfg.algorithm} (reference)" if reference else cfg.algorithm
     return LearningSpeed(
         algorithm, t1 - t0, c1 - c0, steps1 - steps0, samples1 - samples0, updates1 - updates0, model.timings
     )
+
+
+def learning_flops(
+    config: str | Path,
+    store: str | Path,
+    env_steps: int = 20_000,
+    overrides: list[str] | None = None,
+    seed: int = 0,
+    reference: bool = False,
+) -> float:
+    """Floating-point operations per env step of a config's learner (acting and updates), counted over
+    ``env_steps`` env steps from its first gradient step on by :func:`sb3_drqn.profiling.flop_counter`: the
+    products of every layer, forward and backward, without the element-wise work. Arguments as for
+    :func:`learning_speed`. PQN counts whole iterations (rollout and update), at least one.
+    """
+    with _learner(config, store, overrides, seed, reference) as (model, _):
+        if isinstance(model, PQN):  # from one rollout's first step to another's: as many updates as rollouts
+            rollout = model.n_steps * model.n_envs
+            env_steps = max(1, round(env_steps / rollout)) * rollout
+        watch = _Stopwatch(math.inf, env_steps=env_steps, counter=flop_counter())
+        model.learn(10**12, callback=watch)
+    return watch.counter.get_total_flops() / (watch.end[2] - watch.start[2])
