@@ -10,10 +10,10 @@ from avos_cli.main import app
 
 def test_demo_runs_every_command_and_resumes(tiny_world_path, tmp_path):
     out = tmp_path / "demo"
-    args = ["demo", "--fast", "--world", str(tiny_world_path), "--out", str(out), "--workers", "1"]
+    args = ["demo", "--fast", "--world", str(tiny_world_path), "--out", str(out), "--workers", "2"]  # CI has 2 cores
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
-    stages = demo_stages(out, True, 0, 1, tiny_world_path)
+    stages = demo_stages(out, True, 0, 2, tiny_world_path)
     commands = {a[0] for _, a, _ in stages}
     assert commands >= {"train-classifier", "cache-features", "make-tasks", "train", "train-aic", "eval",
                         "eval-subtasks", "report"}  # fmt: skip
