@@ -87,6 +87,7 @@ nav:
       - results/index.md
       - Does the agent beat the baselines?: results/paper-world.md
       - Where it loses, and why: results/where-ours-loses.md
+      - More training scans: results/more-scans.md
       - What was tried for the failing cells: results/what-was-tried.md
       - Learning on the small world: results/small-world.md
       - The learners on CartPole: results/cartpole.md
