@@ -25,6 +25,7 @@ def train_command(
     set_: list[str] = typer.Option(None, "--set", help="Override a config key, e.g. --set train.total_steps=1000."),
     seeds: int = typer.Option(
         None,
+        min=1,
         help="Train this many seeds; keep the best on validation tasks (the paper: 3). Default 1; with --resume, "
         "the run's own, and a larger number adds seeds.",
     ),
