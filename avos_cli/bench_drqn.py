@@ -32,6 +32,9 @@ def bench_learn_command(
         help="Also count each learner's FLOPs per env step (in a separate stretch) and the speed they allow at this "
         "machine's float32 matrix-product peak on the config's threads.",
     ),
+    flops_steps: int = typer.Option(
+        20_000, min=1, help="With --flops: env steps counted (PQN: rounded to whole iterations, at least one)."
+    ),
 ) -> None:
     """How fast each config learns: env steps consumed and gradient samples per second (medians)."""
     from avos.training_bench import learning_flops, learning_speed
@@ -65,7 +68,7 @@ def bench_learn_command(
                     profiles.append((path.name, timed))
                 if flops:
                     bar.update(task, status=f"{path.name} counting FLOPs{' reference' if learner else ''}")
-                    counted = learning_flops(path, store, 20_000, set_, 0, learner)
+                    counted = learning_flops(path, store, flops_steps, set_, 0, learner)
                     speed = statistics.median(r.env_steps_per_second for r in timed)
                     bounds.append((path.name, timed[0].algorithm, counted, speed))
     console.print(table)

@@ -84,7 +84,8 @@ def test_cli_bench_learn_shows_both_learners_and_their_profiles(store):
     from avos_cli.main import app
 
     args = ["bench", "learn", "--store", str(store), "--config", "configs/pqn.yaml", "--seconds", "0.5",
-            "--repeats", "1", "--reference", "--profile", "--flops", *(a for s in PQN_TINY for a in ("--set", s))]  # fmt: skip
+            "--repeats", "1", "--reference", "--profile", "--flops", "--flops-steps", "64",
+            *(a for s in PQN_TINY for a in ("--set", s))]  # fmt: skip
     result = CliRunner().invoke(app, args, env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     assert "pqn (reference)" in result.output and "CPU s per 1M steps" in result.output
