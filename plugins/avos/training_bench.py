@@ -72,11 +72,11 @@ class _Stopwatch(BaseCallback):
                 if self.counter is not None:
                     self.counter.__enter__()
             return True
-        now = self._reading()
-        if now[0] - self.start[0] >= self.seconds or now[2] - self.start[2] >= self.env_steps:
+        elapsed, stepped = time.perf_counter() - self.start[0], self.model.num_timesteps - self.start[2]
+        if elapsed >= self.seconds or stepped >= self.env_steps:  # the full reading only once, when stopping
             if self.counter is not None:
                 self.counter.__exit__(None, None, None)
-            self.end = now
+            self.end = self._reading()
             return False
         return True
 
