@@ -78,7 +78,7 @@ def tune_threshold_command(
     from avos.baselines import BaselinesConfig
     from avos.config import load_config
     from avos.dataset.splits import validation_of
-    from avos.evaluation.tuning import tune_threshold, tuned_setting, tuning_candidates
+    from avos.evaluation.tuning import grid_edge, tune_threshold, tuned_setting, tuning_candidates
     from avos.store import open_store
 
     setting, protocol = tuned_setting(method, protocol)
@@ -101,6 +101,12 @@ def tune_threshold_command(
     )  # fmt: skip
     console.print(table)
     console.print(f"Chosen: {label} {choice.chosen:g}; settings in [bold]{out / 'baselines.yaml'}[/]")
+    edge = grid_edge(candidates, choice.chosen)
+    if edge:
+        console.print(
+            f"[yellow]Note:[/] {choice.chosen:g} is the {edge} candidate: the best {label} may lie beyond it; "
+            "give --thresholds with values past it to see."
+        )
 
 
 def bench_bayesian_command(

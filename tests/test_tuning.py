@@ -18,7 +18,7 @@ from avos.evaluation.metrics import Rate
 from avos.evaluation.search import evaluate_search
 from avos.evaluation.summary import EvaluationSummary
 from avos.evaluation.tasks import read_tasks, validation_tasks
-from avos.evaluation.tuning import candidate_folder, choose, tune_threshold
+from avos.evaluation.tuning import candidate_folder, choose, grid_edge, tune_threshold
 from avos.fileio import write_json_atomic
 from avos.store import ARRAY_DTYPES, open_store, write_scan_features
 from typer.testing import CliRunner
@@ -97,6 +97,13 @@ def test_the_command_writes_the_chosen_settings(store, tmp_path):  # noqa: F811
     assert result.exit_code == 0, result.output
     chosen = json.loads((out / "tuning.json").read_text())["chosen"]
     assert f"Chosen: threshold {chosen:g}" in result.output
+    edge = "smallest" if chosen == 0.2 else "largest"  # of two candidates, either is an end of the grid
+    assert f"{chosen:g} is the {edge} candidate" in " ".join(result.output.split())
+
+
+def test_a_choice_at_an_end_of_the_grid_is_named():
+    assert grid_edge([-5, 0, 5], 5) == "largest" and grid_edge([-5, 0, 5], -5) == "smallest"
+    assert grid_edge([-5, 0, 5], 0) is None and grid_edge([0.4], 0.4) is None
 
 
 def test_the_report_names_the_threshold_each_evaluation_ran_at(store, tmp_path):  # noqa: F811

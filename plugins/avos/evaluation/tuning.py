@@ -136,6 +136,14 @@ def tuning_candidates(setting: str, thresholds: Sequence[float] | None) -> list[
     return candidates
 
 
+def grid_edge(candidates: Sequence[float], chosen: float) -> str | None:
+    """``"largest"`` or ``"smallest"`` where ``chosen`` is an end of two or more ``candidates`` (the best value may
+    then lie beyond the grid), else None."""
+    if len(candidates) < 2:
+        return None
+    return "largest" if chosen == max(candidates) else "smallest" if chosen == min(candidates) else None
+
+
 def choose(results: dict[float, Rate], setting: str) -> float:
     """The candidate of the best success rate in ``results``; on a tie the lowest threshold, or for the planner's
     mass and the agent's margin the value nearest the built-in default (0.4, the paper's; 0: the plain argmax),
