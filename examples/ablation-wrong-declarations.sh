@@ -5,11 +5,11 @@
 #
 #   mkdir -p curve && cd curve && ../examples/ablation-wrong-declarations.sh   # about 2.5 hours on 2 cores
 #
-# Every avos command resumes where it stopped; a finished stage leaves done/NAME and is skipped on a rerun.
+# Every stage resumes where it stopped (a run cut off in training too); a finished stage leaves done/NAME and
+# is skipped on a rerun.
 set -euo pipefail
 CONFIGS=${CONFIGS:-$(cd "$(dirname "$0")/../configs" && pwd)}
-W=worlds/paper-12; S=stores/gt-12; T=tuning; E=eval/12; A=ablation
-BUDGET=(--set train.total_steps=2000000 --set train.time_limit_minutes=null)
+W=worlds/paper-12; S=stores/gt-12; T=tuning; A=ablation
 mkdir -p done tasks $A
 
 stage() {  # stage NAME COMMAND...: run once, log its minutes
@@ -22,6 +22,18 @@ stage() {  # stage NAME COMMAND...: run once, log its minutes
   echo "== $name: $(((SECONDS - start) / 60)).$(((SECONDS - start) % 60 * 10 / 60)) minutes" | tee "done/$name"
 }
 
+train_run() {  # train_run RUN SEEDS SETTINGS...: a new run of configs/pqn-tuned.yaml at 2M env steps, or resumed
+  local run=$1
+  local seeds=$2
+  shift 2
+  if [ -e "$run/run.json" ]; then
+    avos train --resume "$run" --seeds "$seeds" --workers 2
+  else
+    avos train --config "$CONFIGS/pqn-tuned.yaml" --store $S --out "$run" --seeds "$seeds" --workers 2 \
+      --set train.total_steps=2000000 --set train.time_limit_minutes=null "$@"
+  fi
+}
+
 stage world avos make-world --preset paper --seed 0 --out $W --workers 2
 stage classifier avos train-classifier --products $W/products --world $W --out classifier.pt
 stage tasks-search avos make-tasks --world $W --kind search --per-pair 60 --seed 1 --out tasks/search.csv
@@ -29,37 +41,59 @@ stage tasks-approach avos make-tasks --world $W --kind approach --seed 1 --out t
 stage store avos cache-features --world $W --proposals gt --classifier classifier.pt --out $S --workers 2
 
 # the four options, each one setting of configs/pqn-tuned.yaml changed; then the base run
-OPTIONS=(view-dropout noise-all objects-noise wrong-penalty)
-declare -A SETTING=(
-  [view-dropout]="--set net.input_dropout.view=0.5"
-  [noise-all]="--set net.input_noise.view=0.05 --set net.input_noise.crop=0.05"
-  [objects-noise]="--set net.input_noise.objects=0.3"
-  [wrong-penalty]="--set env.rewards.declare_wrong=-100"
-)
-for name in "${OPTIONS[@]}"; do
-  # shellcheck disable=SC2086  # the settings are several words on purpose
-  stage "abl-$name" avos train --config "$CONFIGS/pqn-tuned.yaml" --store $S --out runs/abl-$name --seeds 2 \
-    --workers 2 "${BUDGET[@]}" ${SETTING[$name]}
-done
-stage base avos train --config "$CONFIGS/pqn-tuned.yaml" --store $S --out runs/gt-12 --seeds 4 --workers 2 \
-  "${BUDGET[@]}"
+stage abl-view-dropout train_run runs/abl-view-dropout 2 --set net.input_dropout.view=0.5
+stage abl-noise-all train_run runs/abl-noise-all 2 --set net.input_noise.view=0.05 --set net.input_noise.crop=0.05
+stage abl-objects-noise train_run runs/abl-objects-noise 2 --set net.input_noise.objects=0.3
+stage abl-wrong-penalty train_run runs/abl-wrong-penalty 2 --set env.rewards.declare_wrong=-100
+stage base train_run runs/gt-12 4
+RUNS=(runs/gt-12 runs/abl-view-dropout runs/abl-noise-all runs/abl-objects-noise runs/abl-wrong-penalty)
 
-# the choice, on the validation scans only; recorded before any option meets a test task
-stage choose bash -c "avos choose runs/gt-12 ${OPTIONS[*]/#/runs/abl-} | tee $A/choose.txt"
+# the choice, on the validation scans only, recorded before any option meets a test task; an option that ranks
+# first gets seeds 2 and 3 and the choice is made again with 4 seeds each
+chosen() { sed -n 's/^Chosen: \([^ ]*\) .*/\1/p' "$1"; }
+stage choose bash -c "COLUMNS=200 avos choose ${RUNS[*]} | tee $A/choose.txt"
+C=$(chosen $A/choose.txt)
+if [ "$C" != runs/gt-12 ]; then
+  stage extend train_run "$C" 4
+  stage choose-4 bash -c "COLUMNS=200 avos choose ${RUNS[*]} | tee $A/choose-4.txt"
+  C=$(chosen $A/choose-4.txt)
+fi
 
-# the base run's margins on the validation tasks (the options are tested at these)
+# every declaration rule on the validation tasks: the base run's margins (the options are tested at these), and
+# where an option is chosen its own margins and the planner's mass, chained as in the fifth round
 stage tune-rt avos tune-threshold --store $S --method random-threshold --out $T/rt --workers 2
 stage tune-ct avos tune-threshold --store $S --method certainty-threshold --out $T/ct --workers 2
-stage tune-ours-search avos tune-threshold --store $S --method ours:runs/gt-12 --protocol search \
-  --baselines-config $T/rt/baselines.yaml --out $T/12/ours-search --workers 2
-stage tune-ours-termination avos tune-threshold --store $S --method ours:runs/gt-12 --protocol termination \
-  --baselines-config $T/ct/baselines.yaml --out $T/12/ours-termination --workers 2
+tune_run() {  # tune_run RUN OUT: the agent's search and termination margins, then the planner's mass in both
+  stage "tune-$2-search" avos tune-threshold --store $S --method "ours:$1" --protocol search \
+    --baselines-config $T/rt/baselines.yaml --out "$T/$2/ours-search" --workers 2
+  stage "tune-$2-termination" avos tune-threshold --store $S --method "ours:$1" --protocol termination \
+    --baselines-config $T/ct/baselines.yaml --out "$T/$2/ours-termination" --workers 2
+}
+tune_run runs/gt-12 base
+if [ "$C" != runs/gt-12 ]; then
+  tune_run "$C" chosen
+  stage tune-chosen-mass-search avos tune-threshold --store $S --method bayesian --protocol search --tasks 250 \
+    --baselines-config $T/chosen/ours-search/baselines.yaml --out $T/chosen/bayesian-search --workers 2
+  stage tune-chosen-mass-termination avos tune-threshold --store $S --method bayesian --protocol termination \
+    --tasks 250 --baselines-config $T/chosen/ours-termination/baselines.yaml --out $T/chosen/bayesian-termination \
+    --workers 2
+fi
 
-# the test tasks: the base run (kept seed and every seed) and every option's seeds
-SEEDS=(--method ours:runs/gt-12 --method "ours:runs/gt-12/seed_*")
-for name in "${OPTIONS[@]}"; do SEEDS+=(--method "ours:runs/abl-$name/seed_*"); done
-stage test-search avos eval --store $S --tasks tasks/search.csv "${SEEDS[@]}" \
-  --baselines-config $T/12/ours-search/baselines.yaml --workers 2 --out $A/test-search
-stage test-termination avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv "${SEEDS[@]}" \
-  --baselines-config $T/12/ours-termination/baselines.yaml --workers 2 --out $A/test-termination
+# the test tasks: the base run (kept seed and every seed) and every option's seeds at the base run's margins
+SEEDS=()
+for run in "${RUNS[@]}"; do SEEDS+=(--method "ours:$run/seed_*"); done
+stage test-search avos eval --store $S --tasks tasks/search.csv --method ours:runs/gt-12 "${SEEDS[@]}" \
+  --baselines-config $T/base/ours-search/baselines.yaml --workers 2 --out $A/test-search
+stage test-termination avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \
+  --method ours:runs/gt-12 "${SEEDS[@]}" --baselines-config $T/base/ours-termination/baselines.yaml --workers 2 \
+  --out $A/test-termination
 stage report avos report $A/test-search $A/test-termination --out $A/report --no-episodes
+if [ "$C" != runs/gt-12 ]; then  # the chosen option as the fifth round's run was tested: against the baselines
+  stage chosen-search avos eval --store $S --tasks tasks/search.csv --method "ours:$C" --method "ours:$C/seed_*" \
+    --method bayesian --method random-threshold --baselines-config $T/chosen/bayesian-search/baselines.yaml \
+    --workers 2 --out $A/chosen-search
+  stage chosen-termination avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \
+    --method "ours:$C" --method "ours:$C/seed_*" --method bayesian --method certainty-threshold \
+    --baselines-config $T/chosen/bayesian-termination/baselines.yaml --workers 2 --out $A/chosen-termination
+  stage chosen-report avos report $A/chosen-search $A/chosen-termination --out $A/chosen-report --no-episodes
+fi
