@@ -59,8 +59,9 @@ if [ "$C" != runs/gt-12 ]; then
   C=$(chosen $A/choose-4.txt)
 fi
 
-# every declaration rule on the validation tasks: the base run's margins (the options are tested at these), and
-# where an option is chosen its own margins and the planner's mass, chained as in the fifth round
+# every declaration rule on the validation tasks: where an option is chosen, its own margins and the planner's
+# mass, chained as in the fifth round, and its test against the baselines; then the base run's margins, at which
+# every option's seeds meet the test tasks for the ablation table
 stage tune-rt avos tune-threshold --store $S --method random-threshold --out $T/rt --workers 2
 stage tune-ct avos tune-threshold --store $S --method certainty-threshold --out $T/ct --workers 2
 tune_run() {  # tune_run RUN OUT: the agent's search and termination margins, then the planner's mass in both
@@ -69,7 +70,6 @@ tune_run() {  # tune_run RUN OUT: the agent's search and termination margins, th
   stage "tune-$2-termination" avos tune-threshold --store $S --method "ours:$1" --protocol termination \
     --baselines-config $T/ct/baselines.yaml --out "$T/$2/ours-termination" --workers 2
 }
-tune_run runs/gt-12 base
 if [ "$C" != runs/gt-12 ]; then
   tune_run "$C" chosen
   stage tune-chosen-mass-search avos tune-threshold --store $S --method bayesian --protocol search --tasks 250 \
@@ -77,7 +77,16 @@ if [ "$C" != runs/gt-12 ]; then
   stage tune-chosen-mass-termination avos tune-threshold --store $S --method bayesian --protocol termination \
     --tasks 250 --baselines-config $T/chosen/ours-termination/baselines.yaml --out $T/chosen/bayesian-termination \
     --workers 2
+  stage chosen-search avos eval --store $S --tasks tasks/search.csv --method "ours:$C" --method "ours:$C/seed_*" \
+    --method bayesian --method random-threshold --baselines-config $T/chosen/bayesian-search/baselines.yaml \
+    --workers 2 --out $A/chosen-search
+  stage chosen-termination avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \
+    --method "ours:$C" --method "ours:$C/seed_*" --method bayesian --method certainty-threshold \
+    --baselines-config $T/chosen/bayesian-termination/baselines.yaml --workers 2 --out $A/chosen-termination
+  stage chosen-report avos report $A/chosen-search $A/chosen-termination --out $A/chosen-report --no-episodes
 fi
+
+tune_run runs/gt-12 base
 
 # the test tasks: the base run (kept seed and every seed) and every option's seeds at the base run's margins
 SEEDS=()
@@ -88,12 +97,3 @@ stage test-termination avos eval-subtasks --kind termination --store $S --tasks 
   --method ours:runs/gt-12 "${SEEDS[@]}" --baselines-config $T/base/ours-termination/baselines.yaml --workers 2 \
   --out $A/test-termination
 stage report avos report $A/test-search $A/test-termination --out $A/report --no-episodes
-if [ "$C" != runs/gt-12 ]; then  # the chosen option as the fifth round's run was tested: against the baselines
-  stage chosen-search avos eval --store $S --tasks tasks/search.csv --method "ours:$C" --method "ours:$C/seed_*" \
-    --method bayesian --method random-threshold --baselines-config $T/chosen/bayesian-search/baselines.yaml \
-    --workers 2 --out $A/chosen-search
-  stage chosen-termination avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \
-    --method "ours:$C" --method "ours:$C/seed_*" --method bayesian --method certainty-threshold \
-    --baselines-config $T/chosen/bayesian-termination/baselines.yaml --workers 2 --out $A/chosen-termination
-  stage chosen-report avos report $A/chosen-search $A/chosen-termination --out $A/chosen-report --no-episodes
-fi
