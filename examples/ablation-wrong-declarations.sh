@@ -50,12 +50,18 @@ RUNS=(runs/gt-12 runs/abl-view-dropout runs/abl-noise-all runs/abl-objects-noise
 
 # the choice, on the validation scans only, recorded before any option meets a test task; an option that ranks
 # first gets seeds 2 and 3 and the choice is made again with 4 seeds each
-chosen() { sed -n 's/^Chosen: \([^ ]*\) .*/\1/p' "$1"; }
-stage choose bash -c "COLUMNS=200 avos choose ${RUNS[*]} | tee $A/choose.txt"
+chosen() {  # the run a saved `avos choose` output names
+  local run
+  run=$(sed -n 's/^Chosen: \([^ ]*\) .*/\1/p' "$1")
+  local stage=${1##*/}
+  [ -n "$run" ] || { echo "$1: no 'Chosen:' line; delete done/${stage%.txt} and rerun" >&2; exit 1; }
+  echo "$run"
+}
+stage choose bash -c "COLUMNS=200 avos choose ${RUNS[*]} 2>&1 | tee $A/choose.txt"
 C=$(chosen $A/choose.txt)
 if [ "$C" != runs/gt-12 ]; then
   stage extend train_run "$C" 4
-  stage choose-4 bash -c "COLUMNS=200 avos choose ${RUNS[*]} | tee $A/choose-4.txt"
+  stage choose-4 bash -c "COLUMNS=200 avos choose ${RUNS[*]} 2>&1 | tee $A/choose-4.txt"
   C=$(chosen $A/choose-4.txt)
 fi
 
