@@ -94,12 +94,16 @@ fi
 
 tune_run runs/gt-12 base
 
-# the test tasks: the base run (kept seed and every seed) and every option's seeds at the base run's margins
-SEEDS=()
-for run in "${RUNS[@]}"; do SEEDS+=(--method "ours:$run/seed_*"); done
-stage test-search avos eval --store $S --tasks tasks/search.csv --method ours:runs/gt-12 "${SEEDS[@]}" \
-  --baselines-config $T/base/ours-search/baselines.yaml --workers 2 --out $A/test-search
-stage test-termination avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \
-  --method ours:runs/gt-12 "${SEEDS[@]}" --baselines-config $T/base/ours-termination/baselines.yaml --workers 2 \
-  --out $A/test-termination
-stage report avos report $A/test-search $A/test-termination --out $A/report --no-episodes
+# the test tasks: every run's seeds (and the base's kept seed) at the base run's margins, each run in its own
+# folders (`avos report` tells runs apart by their evaluation folders)
+for run in "${RUNS[@]}"; do
+  name=${run#runs/}
+  METHODS=(--method "ours:$run/seed_*")
+  [ "$run" = runs/gt-12 ] && METHODS+=(--method ours:runs/gt-12)
+  stage "test-$name-search" avos eval --store $S --tasks tasks/search.csv "${METHODS[@]}" \
+    --baselines-config $T/base/ours-search/baselines.yaml --workers 2 --out $A/test/$name-search
+  stage "test-$name-termination" avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \
+    "${METHODS[@]}" --baselines-config $T/base/ours-termination/baselines.yaml --workers 2 \
+    --out $A/test/$name-termination
+done
+stage report avos report $A/test --out $A/report --no-episodes
