@@ -50,19 +50,15 @@ RUNS=(runs/gt-12 runs/abl-view-dropout runs/abl-noise-all runs/abl-objects-noise
 
 # the choice, on the validation scans only, recorded before any option meets a test task; an option that ranks
 # first gets seeds 2 and 3 and the choice is made again with 4 seeds each
-chosen() {  # the run a saved `avos choose` output names
-  local run
-  run=$(sed -n 's/^Chosen: \([^ ]*\) .*/\1/p' "$1")
-  local stage=${1##*/}
-  [ -n "$run" ] || { echo "$1: no 'Chosen:' line; delete done/${stage%.txt} and rerun" >&2; exit 1; }
-  echo "$run"
+choose() {  # choose NAME: `avos choose` over every run, saved in $A/NAME.txt (once); C is the run it names
+  stage "$1" bash -c "COLUMNS=200 avos choose ${RUNS[*]} 2>&1 | tee $A/$1.txt"
+  C=$(sed -n 's/^Chosen: \([^ ]*\) .*/\1/p' "$A/$1.txt")
+  [ -n "$C" ] || { echo "$A/$1.txt: no 'Chosen:' line; delete done/$1 and rerun" >&2; exit 1; }
 }
-stage choose bash -c "COLUMNS=200 avos choose ${RUNS[*]} 2>&1 | tee $A/choose.txt"
-C=$(chosen $A/choose.txt)
+choose choose
 if [ "$C" != runs/gt-12 ]; then
   stage extend train_run "$C" 4
-  stage choose-4 bash -c "COLUMNS=200 avos choose ${RUNS[*]} 2>&1 | tee $A/choose-4.txt"
-  C=$(chosen $A/choose-4.txt)
+  choose choose-4
 fi
 
 # every declaration rule on the validation tasks: where an option is chosen, its own margins and the planner's
@@ -70,7 +66,7 @@ fi
 # every option's seeds meet the test tasks for the ablation table
 stage tune-rt avos tune-threshold --store $S --method random-threshold --out $T/rt --workers 2
 stage tune-ct avos tune-threshold --store $S --method certainty-threshold --out $T/ct --workers 2
-tune_run() {  # tune_run RUN OUT: the agent's search and termination margins, then the planner's mass in both
+tune_run() {  # tune_run RUN NAME: the agent's search and termination margins, into $T/NAME
   stage "tune-$2-search" avos tune-threshold --store $S --method "ours:$1" --protocol search \
     --baselines-config $T/rt/baselines.yaml --out "$T/$2/ours-search" --workers 2
   stage "tune-$2-termination" avos tune-threshold --store $S --method "ours:$1" --protocol termination \
