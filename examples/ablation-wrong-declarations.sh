@@ -90,11 +90,10 @@ fi
 
 tune_run runs/gt-12 base
 
-# the test tasks: every run's kept seed and seeds at the base run's margins, each run in its own
-# folders (`avos report` tells runs apart by their evaluation folders)
+# the test tasks: every run's kept seed and seeds at the base run's margins, each run in its own folders
 for run in "${RUNS[@]}"; do
   name=${run#runs/}
-  METHODS=(--method "ours:$run" --method "ours:$run/seed_*")  # the report reads seeds beside their kept one
+  METHODS=(--method "ours:$run" --method "ours:$run/seed_*")
   stage "test-$name-search" avos eval --store $S --tasks tasks/search.csv "${METHODS[@]}" \
     --baselines-config $T/base/ours-search/baselines.yaml --workers 2 --out $A/test/$name-search
   stage "test-$name-termination" avos eval-subtasks --kind termination --store $S --tasks tasks/approach.csv \

@@ -425,10 +425,11 @@ def test_the_seeds_table_gives_fig5s_share_successful_of_the_tasks_starting_low(
     assert "## Verdict" not in text  # no baseline to compare with
 
 
-def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_path):
+def ablation_runs(root: Path) -> dict[str, list[bool]]:
+    """Runs "base" and "aux" (two seeds each, kept seed 1) under ``root/runs``; method → success on 40 tasks."""
     wins = {}
     for name, validation, offset in (("base", [0.5, 0.7], 0), ("aux", [0.8, 0.6], 10)):
-        run = tmp_path / "runs" / name
+        run = root / "runs" / name
         (run / "seed_0").mkdir(parents=True)
         (run / "config.yaml").write_text(f"net: {{auxiliary: {str(name == 'aux').lower()}}}\n")
         seeds = [{"seed": k, "training_task_success": v} for k, v in enumerate(validation)]
@@ -436,6 +437,11 @@ def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_
         for k in range(2):  # seed k of run "aux" wins 10 + 5k + 10 of 40 tasks
             wins[f"ours:{run}/seed_{k}"] = [t < 10 + 5 * k + offset for t in range(40)]
         wins[f"ours:{run}"] = wins[f"ours:{run}/seed_1"]
+    return wins
+
+
+def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_path):
+    wins = ablation_runs(tmp_path)
     build_report([search_output(tmp_path / "eval", wins)], tmp_path / "r", episodes=False)
     rows = table_rows((tmp_path / "r" / "report.md").read_text(), "Ablation, Ground truth")
     assert [r[:3] for r in rows] == [
@@ -449,6 +455,29 @@ def test_the_ablation_table_sets_runs_side_by_side_with_validation_and_test(tmp_
         ["Table I · New object arrangement · Ground truth", "Ours (base)", ".375", ".250", ".375"],
         ["Table I · New object arrangement · Ground truth", "Ours (aux)", ".625", ".500", ".625"],
     ]
+
+
+def test_a_run_evaluated_by_its_seeds_alone_is_in_the_seeds_and_ablation_tables(tmp_path):
+    # "base" with its kept agent and seeds in one evaluation, "aux" with only its seeds in another
+    wins = ablation_runs(tmp_path)
+    aux = f"ours:{tmp_path / 'runs' / 'aux'}"
+    seeds_only = {m: won for m, won in wins.items() if m.startswith(f"{aux}/")}
+    base = {m: won for m, won in wins.items() if not m.startswith(aux)}
+    outputs = [search_output(tmp_path / "eval-base", base), search_output(tmp_path / "eval-aux", seeds_only)]
+    build_report(outputs, tmp_path / "r", episodes=False)
+    text = (tmp_path / "r" / "report.md").read_text()
+    ablation = table_rows(text, "Ablation, Ground truth")
+    assert [r[0] for r in ablation] == [str(tmp_path / "runs" / "base"), str(tmp_path / "runs" / "aux")]
+    assert ablation[1][3].startswith("**.562 (")  # aux's seeds: (20 + 25) / 80
+    seeds = table_rows(text, "The agent over its seeds")
+    assert [r[1:5] for r in seeds if r[0].startswith("Table I ")] == [
+        ["Ours (base)", ".375", ".250", ".375"],
+        ["Ours (aux)", "–", ".500", ".625"],  # no kept agent evaluated: "–"
+    ]
+    # one evaluation of both runs' seeds names each seed's run in the inputs table
+    build_report([search_output(tmp_path / "eval-both", wins)], tmp_path / "r2", episodes=False)
+    inputs = next(line for line in (tmp_path / "r2" / "report.md").read_text().splitlines() if "| search |" in line)
+    assert "Ours (base, seed 0), Ours (base, seed 1), Ours (aux, seed 0), Ours (aux, seed 1)" in inputs
 
 
 def test_search_outcomes_tell_a_wrong_declaration_from_a_search_out_of_actions(tmp_path):

@@ -109,8 +109,11 @@ def inputs_table(outputs: Sequence[EvalOutput]) -> Table:
         names = method_order(o.methods)
         specs = [parse_method(m) for m in o.methods]
         seeds = [spec for spec in specs if spec.seed is not None]  # kept out of method_order
-        labels = [method_label(m, names) for m in names] + [f"Ours (seed {spec.seed})" for spec in seeds]
         agents = [spec for spec in map(parse_method, names) if spec.is_agent] + seeds
+        several = len({spec.run for spec in agents}) > 1  # then a seed's label names its run
+        labels = [method_label(m, names) for m in names] + [
+            f"Ours ({f'{spec.run.name}, ' if several else ''}seed {spec.seed})" for spec in seeds
+        ]
         runs = ", ".join(dict.fromkeys(str(spec.run) for spec in agents)) or "–"
         thresholded = s.baselines_config and any(m in THRESHOLD_METHODS for m in o.methods)
         threshold = f"{s.baselines_config['threshold']:g}" if thresholded else "–"

@@ -2,8 +2,9 @@
 seed's, and the mean over seeds with its 95% interval, seeds and tasks both treated as samples
 (:func:`~avos.report.intervals.seeds_interval`: Student-t over seeds; what a user gets on average).
 
-A seed's agent is evaluated as the method ``ours:RUN/seed_K`` beside the run's kept agent ``ours:RUN``, on the
-same tasks; the tables show the kept agent, this table the seeds.
+A seed's agent is evaluated as the method ``ours:RUN/seed_K``, on the same tasks as the run's other seeds and,
+usually, its kept agent ``ours:RUN``; the tables show the kept agent, this table the seeds (of every run with
+seeds, its kept agent evaluated or not).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from avos.evaluation.names import method_label
-from avos.policy import parse_method
+from avos.policy import agent_id, parse_method
 from avos.report.intervals import seeds_interval
 from avos.report.tables import Cell, Contest, Table, fmt_rate
 from avos.report.tasks import per_task
@@ -55,6 +56,12 @@ class SeedCell:
     interval: tuple[float, float] | None
 
     @property
+    def kept(self) -> float | None:
+        """The kept agent's success in the cell (None when only the seeds were evaluated)."""
+        found = self.contest.rates.get(self.agent)
+        return None if found is None else found[0]
+
+    @property
     def name(self) -> str:
         """The cell as the seeds table names it: "Table I · New apartment · Ground truth"."""
         return f"{self.table} · {self.contest.label}"
@@ -65,12 +72,20 @@ class SeedCell:
         return text if self.interval is None else f"{text} ({fmt_rate(self.interval[0])}–{fmt_rate(self.interval[1])})"
 
 
+def seeded_runs(contest: Contest) -> list[str]:
+    """The kept agent's method id (``ours:RUN``) of every run with seeds evaluated in the contest's cell: the runs
+    the table shows first, in its order, then those of which only the seeds were evaluated."""
+    seeded = dict.fromkeys(s.run for s in map(parse_method, contest.results.methods) if s.seed is not None)
+    shown = {parse_method(m).run: m for m in contest.rates if parse_method(m).is_agent}
+    return [m for run, m in shown.items() if run in seeded] + [agent_id(r) for r in seeded if r not in shown]
+
+
 def seed_cells(tables: Sequence[Table]) -> list[SeedCell]:
-    """Every (table cell, agent run) whose seeds were evaluated beside the run's kept agent on the same tasks."""
+    """Every (table cell, agent run) whose seeds were evaluated on the same tasks."""
     cells = []
     for table in tables:
         for contest in table.contests:
-            for agent in contest.rates:
+            for agent in seeded_runs(contest):
                 found = seed_scores(contest, agent)
                 if found is None:
                     continue
@@ -98,7 +113,7 @@ def seeds_table(cells: Sequence[SeedCell]) -> Table | None:
     agents = list(dict.fromkeys(c.agent for c in cells))
     named = len(agents) > 1  # several runs: a column names each row's
     rows = [[Cell(c.name), *([Cell(method_label(c.agent, agents))] if named else []),
-             Cell(fmt_rate(c.contest.rates[c.agent][0])),
+             Cell(fmt_rate(c.kept)),
              *(Cell(fmt_rate(c.by_seed[k]) if k in c.by_seed else "–") for k in numbers), Cell(c.mean_text())]
             for c in cells]  # fmt: skip
     lead = ["Cell", "Agent"] if named else ["Cell"]
