@@ -12,15 +12,8 @@ CONFIGS=${CONFIGS:-$(cd "$(dirname "$0")/../configs" && pwd)}
 W=worlds/paper-12; S=stores/gt-12; T=tuning; A=ablation
 mkdir -p done tasks $A
 
-stage() {  # stage NAME COMMAND...: run once, log its minutes
-  local name=$1
-  shift
-  [ -e "done/$name" ] && return 0
-  local start=$SECONDS
-  echo "== $name: $(date -u +%H:%M:%S)"
-  "$@"
-  echo "== $name: $(((SECONDS - start) / 60)).$(((SECONDS - start) % 60 * 10 / 60)) minutes" | tee "done/$name"
-}
+# shellcheck source=examples/stages.sh
+source "$(dirname "$0")/stages.sh"
 
 train_run() {  # train_run RUN SEEDS SETTINGS...: a new run of configs/pqn-tuned.yaml at 2M env steps, or resumed
   local run=$1

@@ -14,15 +14,8 @@ W=worlds; T=tuning-ss; E=eval-ss
 SIZES=(12 24 36 48)
 mkdir -p done tasks
 
-stage() {  # stage NAME COMMAND...: run once, log its minutes
-  local name=$1
-  shift
-  [ -e "done/$name" ] && return 0
-  local start=$SECONDS
-  echo "== $name: $(date -u +%H:%M:%S)"
-  "$@"
-  echo "== $name: $(((SECONDS - start) / 60)).$(((SECONDS - start) % 60 * 10 / 60)) minutes" | tee "done/$name"
-}
+# shellcheck source=examples/stages.sh
+source "$(dirname "$0")/stages.sh"
 
 world_options() {  # world_options N: the make-world options of the N-scan world (the `paper` preset enlarged)
   case $1 in

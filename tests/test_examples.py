@@ -41,3 +41,13 @@ def test_the_quickstart_trains_pqn_and_evaluates_it_beside_a_baseline(tmp_path):
     summary = json.loads((out / "eval" / "summary.json").read_text())
     rate = summary["methods"]["random-threshold"]["all"]["success_rate"]
     assert f"{rate:.3f}" == found.group(3)
+
+
+def test_a_long_scripts_stage_runs_once_and_logs_its_minutes(tmp_path):
+    # examples/stages.sh: a finished stage leaves done/NAME and a rerun skips it; a failed one leaves nothing
+    script = f"source {ROOT / 'examples' / 'stages.sh'}; mkdir -p done; "
+    script += "stage a echo ran >> log; stage a echo ran >> log; stage b false || true"
+    subprocess.run(["bash", "-c", script], cwd=tmp_path, check=True, timeout=60)
+    assert (tmp_path / "log").read_text().count("ran") == 1
+    assert re.fullmatch(r"== a: 0\.0 minutes\n", (tmp_path / "done" / "a").read_text())
+    assert not (tmp_path / "done" / "b").exists()
