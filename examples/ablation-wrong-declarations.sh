@@ -15,17 +15,7 @@ mkdir -p done tasks $A
 # shellcheck source=examples/stages.sh
 source "$(dirname "$0")/stages.sh"
 
-train_run() {  # train_run RUN SEEDS SETTINGS...: a new run of configs/pqn-tuned.yaml at 2M env steps, or resumed
-  local run=$1
-  local seeds=$2
-  shift 2
-  if [ -e "$run/run.json" ]; then
-    avos train --resume "$run" --seeds "$seeds" --workers 2
-  else
-    avos train --config "$CONFIGS/pqn-tuned.yaml" --store $S --out "$run" --seeds "$seeds" --workers 2 \
-      --set train.total_steps=2000000 --set train.time_limit_minutes=null "$@"
-  fi
-}
+TUNED=("$S" "$CONFIGS/pqn-tuned.yaml" 2000000)  # train_run's store, config and steps for every run here
 
 stage world avos make-world --preset paper --seed 0 --out $W --workers 2
 stage classifier avos train-classifier --products $W/products --world $W --out classifier.pt
@@ -34,24 +24,20 @@ stage tasks-approach avos make-tasks --world $W --kind approach --seed 1 --out t
 stage store avos cache-features --world $W --proposals gt --classifier classifier.pt --out $S --workers 2
 
 # the four options, each one setting of configs/pqn-tuned.yaml changed; then the base run
-stage abl-view-dropout train_run runs/abl-view-dropout 2 --set net.input_dropout.view=0.5
-stage abl-noise-all train_run runs/abl-noise-all 2 --set net.input_noise.view=0.05 --set net.input_noise.crop=0.05
-stage abl-objects-noise train_run runs/abl-objects-noise 2 --set net.input_noise.objects=0.3
-stage abl-wrong-penalty train_run runs/abl-wrong-penalty 2 --set env.rewards.declare_wrong=-100
-stage base train_run runs/gt-12 4
+stage abl-view-dropout train_run runs/abl-view-dropout 2 "${TUNED[@]}" --set net.input_dropout.view=0.5
+stage abl-noise-all train_run runs/abl-noise-all 2 "${TUNED[@]}" --set net.input_noise.view=0.05 \
+  --set net.input_noise.crop=0.05
+stage abl-objects-noise train_run runs/abl-objects-noise 2 "${TUNED[@]}" --set net.input_noise.objects=0.3
+stage abl-wrong-penalty train_run runs/abl-wrong-penalty 2 "${TUNED[@]}" --set env.rewards.declare_wrong=-100
+stage base train_run runs/gt-12 4 "${TUNED[@]}"
 RUNS=(runs/gt-12 runs/abl-view-dropout runs/abl-noise-all runs/abl-objects-noise runs/abl-wrong-penalty)
 
 # the choice, on the validation scans only, recorded before any option meets a test task; an option that ranks
 # first gets seeds 2 and 3 and the choice is made again with 4 seeds each
-choose() {  # choose NAME: `avos choose` over every run, saved in $A/NAME.txt (once); C is the run it names
-  stage "$1" bash -c "COLUMNS=200 avos choose ${RUNS[*]} 2>&1 | tee $A/$1.txt"
-  C=$(sed -n 's/^Chosen: \([^ ]*\) .*/\1/p' "$A/$1.txt")
-  [ -n "$C" ] || { echo "$A/$1.txt: no 'Chosen:' line; delete done/$1 and rerun" >&2; exit 1; }
-}
-choose choose
+choose choose $A/choose.txt "${RUNS[@]}"
 if [ "$C" != runs/gt-12 ]; then
-  stage extend train_run "$C" 4
-  choose choose-4
+  stage extend train_run "$C" 4 "${TUNED[@]}"
+  choose choose-4 $A/choose-4.txt "${RUNS[@]}"
 fi
 
 # every declaration rule on the validation tasks: where an option is chosen, its own margins and the planner's

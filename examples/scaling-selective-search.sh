@@ -54,15 +54,6 @@ cache() {  # cache N [FROM]: the N-scan selective-search store; FROM's scans are
     --out "stores/ss-$1" --workers 2
 }
 
-train_run() {  # train_run N SEEDS: configs/pqn.yaml at 4M env steps on the N-scan store, or resumed
-  if [ -e "runs/ss-$1/run.json" ]; then
-    avos train --resume "runs/ss-$1" --seeds "$2" --workers 2
-  else
-    avos train --config "$CONFIGS/pqn.yaml" --store "stores/ss-$1" --out "runs/ss-$1" --seeds "$2" --workers 2 \
-      --set train.total_steps=4000000 --set train.time_limit_minutes=null
-  fi
-}
-
 # the 12-scan world, the classifier and the test task lists, fixed before any run (the test scans are every size's)
 stage world make_world 12
 stage classifier avos train-classifier --products $W/paper-12/products --world $W/paper-12 --out classifier.pt
@@ -89,14 +80,16 @@ done
 
 # 4 seeds at 12 scans, 2 at the others; the size validation chooses (the best mean over seeds of the kept
 # checkpoints' validation success, a tie to the smaller world: `avos choose` keeps the first listed) gets 2 more
-stage ss-train-12 train_run 12 4
+ss_run() {  # ss_run N SEEDS: train_run of configs/pqn.yaml at 4M env steps on the N-scan store
+  train_run "runs/ss-$1" "$2" "stores/ss-$1" "$CONFIGS/pqn.yaml" 4000000
+}
+stage ss-train-12 ss_run 12 4
 for N in 48 24 36; do
-  stage "ss-train-$N" train_run "$N" 2
+  stage "ss-train-$N" ss_run "$N" 2
 done
-stage ss-choose-size bash -c "COLUMNS=200 avos choose ${SIZES[*]/#/runs/ss-} 2>&1 | tee done/ss-choose-size.txt"
-C=$(sed -n 's/^Chosen: runs\/ss-\([0-9]*\) .*/\1/p' done/ss-choose-size.txt)
-[ -n "$C" ] || { echo "done/ss-choose-size.txt: no 'Chosen:' line; delete done/ss-choose-size and rerun" >&2; exit 1; }
-[ "$C" = 12 ] || stage "ss-extend-$C" train_run "$C" 4
+choose ss-choose-size done/ss-choose-size.txt "${SIZES[@]/#/runs/ss-}"
+C=${C#runs/ss-}  # the chosen size
+[ "$C" = 12 ] || stage "ss-extend-$C" ss_run "$C" 4
 
 # the thresholds read nothing but the validation features, the same at every size: tuned once
 stage tune-ss-rt avos tune-threshold --store stores/ss-12 --method random-threshold --out $T/rt --workers 2
