@@ -91,21 +91,21 @@ choose ss-choose-size done/ss-choose-size.txt "${SIZES[@]/#/runs/ss-}"
 C=${C#runs/ss-}  # the chosen size
 [ "$C" = 12 ] || stage "ss-extend-$C" ss_run "$C" 4
 
-# the thresholds and the planner's declaration mass read nothing but the validation features, the same at every
-# size: tuned once, chained per protocol (each output holds the knobs tuned before it)
+# the thresholds read nothing but the validation features, the same at every size: tuned once
 stage tune-ss-rt avos tune-threshold --store stores/ss-12 --method random-threshold --out $T/rt --workers 2
 stage tune-ss-ct avos tune-threshold --store stores/ss-12 --method certainty-threshold --out $T/ct --workers 2
-stage tune-ss-bayesian-search avos tune-threshold --store stores/ss-12 --method bayesian --protocol search \
-  --tasks 250 --baselines-config $T/rt/baselines.yaml --out $T/bayesian-search --workers 2
-stage tune-ss-bayesian-termination avos tune-threshold --store stores/ss-12 --method bayesian --protocol termination \
-  --tasks 250 --baselines-config $T/ct/baselines.yaml --out $T/bayesian-termination --workers 2
 for N in "${SIZES[@]}"; do
   S=stores/ss-$N; R=runs/ss-$N
-  # the agent's margin of this size on the validation tasks, chained on the knobs above
+  # every declaration rule of this size on the validation tasks, chained per protocol
   stage "tune-ss-$N-ours-search" avos tune-threshold --store "$S" --method "ours:$R" --protocol search \
-    --baselines-config $T/bayesian-search/baselines.yaml --out "$T/$N/ours-search" --workers 2
+    --baselines-config $T/rt/baselines.yaml --out "$T/$N/ours-search" --workers 2
   stage "tune-ss-$N-ours-termination" avos tune-threshold --store "$S" --method "ours:$R" --protocol termination \
-    --baselines-config $T/bayesian-termination/baselines.yaml --out "$T/$N/ours-termination" --workers 2
+    --baselines-config $T/ct/baselines.yaml --out "$T/$N/ours-termination" --workers 2
+  stage "tune-ss-$N-bayesian-search" avos tune-threshold --store "$S" --method bayesian --protocol search \
+    --tasks 250 --baselines-config "$T/$N/ours-search/baselines.yaml" --out "$T/$N/bayesian-search" --workers 2
+  stage "tune-ss-$N-bayesian-termination" avos tune-threshold --store "$S" --method bayesian --protocol termination \
+    --tasks 250 --baselines-config "$T/$N/ours-termination/baselines.yaml" --out "$T/$N/bayesian-termination" \
+    --workers 2
   # the agent's seeds on the validation and training-scan tasks, then the test tasks
   cat $T/rt/tasks.csv "tasks/train-search-$N.csv" > "tasks/own-search-ss-$N.csv"
   cat $T/ct/tasks.csv "tasks/train-approach-$N.csv" > "tasks/own-approach-ss-$N.csv"
@@ -116,11 +116,11 @@ for N in "${SIZES[@]}"; do
     --tasks "tasks/own-approach-ss-$N.csv" "${METHODS[@]}" --baselines-config "$T/$N/ours-termination/baselines.yaml" \
     --workers 2 --out "$E/$N/own-termination"
   stage "eval-ss-$N-test-search" avos eval --store "$S" --tasks tasks/search.csv "${METHODS[@]}" \
-    --method bayesian --method random-threshold --baselines-config "$T/$N/ours-search/baselines.yaml" \
+    --method bayesian --method random-threshold --baselines-config "$T/$N/bayesian-search/baselines.yaml" \
     --workers 2 --out "$E/$N/test-search"
   stage "eval-ss-$N-test-termination" avos eval-subtasks --kind termination --store "$S" --tasks tasks/approach.csv \
     "${METHODS[@]}" --method bayesian --method certainty-threshold \
-    --baselines-config "$T/$N/ours-termination/baselines.yaml" --workers 2 --out "$E/$N/test-termination"
+    --baselines-config "$T/$N/bayesian-termination/baselines.yaml" --workers 2 --out "$E/$N/test-termination"
 done
 
 stage scaling-ss avos scaling $E --out scaling-ss
