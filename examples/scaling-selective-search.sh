@@ -94,8 +94,8 @@ C=${C#runs/ss-}  # the chosen size
 # the thresholds read nothing but the validation features, the same at every size: tuned once
 stage tune-ss-rt avos tune-threshold --store stores/ss-12 --method random-threshold --out $T/rt --workers 2
 stage tune-ss-ct avos tune-threshold --store stores/ss-12 --method certainty-threshold --out $T/ct --workers 2
-for N in "${SIZES[@]}"; do
-  S=stores/ss-$N; R=runs/ss-$N
+evaluate_size() {  # evaluate_size N: every declaration rule of the N-scan size tuned, then its evaluations
+  local N=$1 S=stores/ss-$1 R=runs/ss-$1
   # every declaration rule of this size on the validation tasks, chained per protocol
   stage "tune-ss-$N-ours-search" avos tune-threshold --store "$S" --method "ours:$R" --protocol search \
     --baselines-config $T/rt/baselines.yaml --out "$T/$N/ours-search" --workers 2
@@ -106,22 +106,26 @@ for N in "${SIZES[@]}"; do
   stage "tune-ss-$N-bayesian-termination" avos tune-threshold --store "$S" --method bayesian --protocol termination \
     --tasks 250 --baselines-config "$T/$N/ours-termination/baselines.yaml" --out "$T/$N/bayesian-termination" \
     --workers 2
-  # the agent's seeds on the validation and training-scan tasks, then the test tasks
-  cat $T/rt/tasks.csv "tasks/train-search-$N.csv" > "tasks/own-search-ss-$N.csv"
-  cat $T/ct/tasks.csv "tasks/train-approach-$N.csv" > "tasks/own-approach-ss-$N.csv"
-  METHODS=(--method "ours:$R" --method "ours:$R/seed_*")
-  stage "eval-ss-$N-own-search" avos eval --store "$S" --tasks "tasks/own-search-ss-$N.csv" "${METHODS[@]}" \
-    --baselines-config "$T/$N/ours-search/baselines.yaml" --workers 2 --out "$E/$N/own-search"
-  stage "eval-ss-$N-own-termination" avos eval-subtasks --kind termination --store "$S" \
-    --tasks "tasks/own-approach-ss-$N.csv" "${METHODS[@]}" --baselines-config "$T/$N/ours-termination/baselines.yaml" \
-    --workers 2 --out "$E/$N/own-termination"
-  stage "eval-ss-$N-test-search" avos eval --store "$S" --tasks tasks/search.csv "${METHODS[@]}" \
+  # the test tasks against the baselines, then the agent's seeds on the validation and training-scan tasks
+  local methods=(--method "ours:$R" --method "ours:$R/seed_*")
+  stage "eval-ss-$N-test-search" avos eval --store "$S" --tasks tasks/search.csv "${methods[@]}" \
     --method bayesian --method random-threshold --baselines-config "$T/$N/bayesian-search/baselines.yaml" \
     --workers 2 --out "$E/$N/test-search"
   stage "eval-ss-$N-test-termination" avos eval-subtasks --kind termination --store "$S" --tasks tasks/approach.csv \
-    "${METHODS[@]}" --method bayesian --method certainty-threshold \
+    "${methods[@]}" --method bayesian --method certainty-threshold \
     --baselines-config "$T/$N/bayesian-termination/baselines.yaml" --workers 2 --out "$E/$N/test-termination"
-done
-
-stage scaling-ss avos scaling $E --out scaling-ss
+  cat $T/rt/tasks.csv "tasks/train-search-$N.csv" > "tasks/own-search-ss-$N.csv"
+  cat $T/ct/tasks.csv "tasks/train-approach-$N.csv" > "tasks/own-approach-ss-$N.csv"
+  stage "eval-ss-$N-own-search" avos eval --store "$S" --tasks "tasks/own-search-ss-$N.csv" "${methods[@]}" \
+    --baselines-config "$T/$N/ours-search/baselines.yaml" --workers 2 --out "$E/$N/own-search"
+  stage "eval-ss-$N-own-termination" avos eval-subtasks --kind termination --store "$S" \
+    --tasks "tasks/own-approach-ss-$N.csv" "${methods[@]}" --baselines-config "$T/$N/ours-termination/baselines.yaml" \
+    --workers 2 --out "$E/$N/own-termination"
+}
+# the chosen size first, with its report (the verdict), then the others
+evaluate_size "$C"
 stage "report-ss-$C" avos report "$E/$C/test-search" "$E/$C/test-termination" --out "report-ss-$C" --no-episodes
+for N in "${SIZES[@]}"; do
+  [ "$N" = "$C" ] || evaluate_size "$N"
+done
+stage scaling-ss avos scaling $E --out scaling-ss
