@@ -94,9 +94,9 @@ C=${C#runs/ss-}  # the chosen size
 # the thresholds read nothing but the validation features, the same at every size: tuned once
 stage tune-ss-rt avos tune-threshold --store stores/ss-12 --method random-threshold --out $T/rt --workers 2
 stage tune-ss-ct avos tune-threshold --store stores/ss-12 --method certainty-threshold --out $T/ct --workers 2
-evaluate_size() {  # evaluate_size N: every declaration rule of the N-scan size tuned, then its evaluations
+evaluate_size() {  # evaluate_size N: the N-scan size's margins and planner's mass tuned, then its evaluations
   local N=$1 S=stores/ss-$1 R=runs/ss-$1
-  # every declaration rule of this size on the validation tasks, chained per protocol
+  # the agent's margins, then the planner's mass, on the validation tasks, chained per protocol on the thresholds
   stage "tune-ss-$N-ours-search" avos tune-threshold --store "$S" --method "ours:$R" --protocol search \
     --baselines-config $T/rt/baselines.yaml --out "$T/$N/ours-search" --workers 2
   stage "tune-ss-$N-ours-termination" avos tune-threshold --store "$S" --method "ours:$R" --protocol termination \
