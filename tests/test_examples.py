@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 QUICKSTART = ROOT / "examples" / "quickstart.py"
 
@@ -51,3 +53,53 @@ def test_a_long_scripts_stage_runs_once_and_logs_its_minutes(tmp_path):
     assert (tmp_path / "log").read_text().count("ran") == 1
     assert re.fullmatch(r"== a: 0\.0 minutes\n", (tmp_path / "done" / "a").read_text())
     assert not (tmp_path / "done" / "b").exists()
+
+
+STUB_AVOS = r"""#!/usr/bin/env bash
+# records each call; makes the files the scripts read back (a tuning's baselines.yaml and tasks.csv, task lists)
+echo "avos $*" >> "$STUB_LOG"
+out=""; prev=""
+for arg in "$@"; do [ "$prev" = --out ] && out=$arg; prev=$arg; done
+case $1 in
+  choose) echo "Chosen: $2 (stub)" >&2 ;;
+  make-world) mkdir -p "$out" && echo '{"train": [], "test": []}' > "$out/splits.json" ;;
+  make-tasks) mkdir -p "$(dirname "$out")" && touch "$out" ;;
+  tune-threshold) mkdir -p "$out" && touch "$out/baselines.yaml" "$out/tasks.csv" ;;
+  *) [ -z "$out" ] || mkdir -p "$out" ;;
+esac
+"""
+
+
+def run_with_stub_avos(script: str, tmp_path: Path) -> list[str]:
+    """The avos commands SCRIPT runs, in order, with a stub avos that only records them."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "avos").write_text(STUB_AVOS)
+    (bin_dir / "avos").chmod(0o755)
+    (bin_dir / "python").symlink_to(sys.executable)
+    log = tmp_path / "calls.log"
+    env = {**os.environ, "PATH": f"{bin_dir}:{os.environ['PATH']}", "STUB_LOG": str(log), "CONFIGS": "configs"}
+    work = tmp_path / "work"
+    work.mkdir()
+    result = subprocess.run(
+        ["bash", str(ROOT / "examples" / script)], cwd=work, env=env, capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return log.read_text().splitlines()
+
+
+@pytest.mark.parametrize(
+    "script", ["ablation-wrong-declarations.sh", "scaling-selective-search.sh", "scaling-gt-budget.sh"]
+)
+def test_a_curve_script_records_its_choice_and_tunes_a_store_before_any_test_task(script, tmp_path):
+    calls = run_with_stub_avos(script, tmp_path)
+    on_test = [i for i, call in enumerate(calls) if re.search(r"--tasks tasks/(search|approach)\.csv", call)]
+    choices = [i for i, call in enumerate(calls) if call.startswith("avos choose")]
+    assert on_test and choices
+    assert max(choices) < min(on_test)
+    # every test evaluation reads settings tuned earlier, on the validation tasks of the store it runs on
+    for i in on_test:
+        store = re.search(r"--store (\S+)", calls[i]).group(1)
+        settings = re.search(r"--baselines-config (\S+)/baselines\.yaml", calls[i]).group(1)
+        tuned = [c for c in calls[:i] if c.startswith("avos tune-threshold") and f"--out {settings} " in c + " "]
+        assert tuned and f"--store {store} " in tuned[-1]
