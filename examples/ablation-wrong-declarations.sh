@@ -9,7 +9,7 @@
 # is skipped on a rerun.
 set -euo pipefail
 CONFIGS=${CONFIGS:-$(cd "$(dirname "$0")/../configs" && pwd)}
-W=worlds/paper-12; S=stores/gt-12; T=tuning; A=ablation
+W=worlds; S=stores/gt-12; T=tuning; A=ablation
 mkdir -p done tasks $A
 
 # shellcheck source=examples/stages.sh
@@ -17,11 +17,8 @@ source "$(dirname "$0")/stages.sh"
 
 TUNED=("$S" "$CONFIGS/pqn-tuned.yaml" 2000000)  # train_run's store, config and steps for every run here
 
-stage world avos make-world --preset paper --seed 0 --out $W --workers 2
-stage classifier avos train-classifier --products $W/products --world $W --out classifier.pt
-stage tasks-search avos make-tasks --world $W --kind search --per-pair 60 --seed 1 --out tasks/search.csv
-stage tasks-approach avos make-tasks --world $W --kind approach --seed 1 --out tasks/approach.csv
-stage store avos cache-features --world $W --proposals gt --classifier classifier.pt --out $S --workers 2
+first_stages
+stage store cache gt 12
 
 # the four options, each one setting of configs/pqn-tuned.yaml changed; then the base run
 stage abl-view-dropout train_run runs/abl-view-dropout 2 "${TUNED[@]}" --set net.input_dropout.view=0.5
@@ -43,8 +40,7 @@ fi
 # every declaration rule on the validation tasks: where an option is chosen, its own margins and the planner's
 # mass, chained as in the fifth round, and its test against the baselines; then the base run's margins, at which
 # every option's seeds meet the test tasks for the ablation table
-stage tune-rt avos tune-threshold --store $S --method random-threshold --out $T/rt --workers 2
-stage tune-ct avos tune-threshold --store $S --method certainty-threshold --out $T/ct --workers 2
+tune_thresholds tune $S
 tune_run() {  # tune_run RUN NAME: the agent's search and termination margins, into $T/NAME
   stage "tune-$2-search" avos tune-threshold --store $S --method "ours:$1" --protocol search \
     --baselines-config $T/rt/baselines.yaml --out "$T/$2/ours-search" --workers 2

@@ -27,9 +27,7 @@ stage gt-48-4m-train train_run $R 4 stores/gt-48 "$CONFIGS/pqn-tuned.yaml" 40000
 choose gt-48-4m-choose done/gt-48-4m-choose.txt $R
 
 # the thresholds read nothing but the validation features, the same at every size: tuned on this store
-stage tune-gt-budget-rt avos tune-threshold --store stores/gt-48 --method random-threshold --out $T/rt --workers 2
-stage tune-gt-budget-ct avos tune-threshold --store stores/gt-48 --method certainty-threshold --out $T/ct \
-  --workers 2
+tune_thresholds tune-gt-budget stores/gt-48
 evaluate_size gt-budget 48 stores/gt-48 $R
 stage report-gt-48-4m avos report $E/48/test-search $E/48/test-termination --out report-gt-48-4m --no-episodes
 stage scaling-gt-budget avos scaling $E --out scaling-gt-budget

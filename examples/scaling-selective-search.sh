@@ -46,8 +46,7 @@ C=${C#runs/ss-}  # the chosen size
 [ "$C" = 12 ] || stage "ss-extend-$C" ss_run "$C" 4
 
 # the thresholds read nothing but the validation features, the same at every size: tuned once
-stage tune-ss-rt avos tune-threshold --store stores/ss-12 --method random-threshold --out $T/rt --workers 2
-stage tune-ss-ct avos tune-threshold --store stores/ss-12 --method certainty-threshold --out $T/ct --workers 2
+tune_thresholds tune-ss stores/ss-12
 # the chosen size first, with its report (the verdict), then the others
 evaluate_size ss "$C" "stores/ss-$C" "runs/ss-$C"
 stage "report-ss-$C" avos report "$E/$C/test-search" "$E/$C/test-termination" --out "report-ss-$C" --no-episodes

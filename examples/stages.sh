@@ -104,6 +104,13 @@ evaluate_size() {
     --baselines-config "$T/$N/ours-termination/baselines.yaml" --workers 2 --out "$E/$N/own-termination"
 }
 
+# tune_thresholds PREFIX STORE: random + threshold's and the certainty threshold's thresholds on STORE's validation
+# tasks, into $T/rt and $T/ct (stages PREFIX-rt, PREFIX-ct)
+tune_thresholds() {
+  stage "$1-rt" avos tune-threshold --store "$2" --method random-threshold --out "$T/rt" --workers 2
+  stage "$1-ct" avos tune-threshold --store "$2" --method certainty-threshold --out "$T/ct" --workers 2
+}
+
 # train_tasks N: about 1,250 search and as many termination tasks on the N-scan world's training scans, for the
 # training-scan success
 train_tasks() {
