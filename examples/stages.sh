@@ -33,22 +33,29 @@ choose() {
   [ -n "$C" ] || { echo "$file: no 'Chosen:' line; delete done/$name and rerun" >&2; exit 1; }
 }
 
-world_options() {  # world_options N: the make-world options of the N-scan world (the `paper` preset enlarged)
-  case $1 in
-    12) echo "" ;;
-    24) echo "--train-arrangements 2" ;;
-    36) echo "--train-arrangements 2 --extra-train-homes 2" ;;
-    48) echo "--train-arrangements 2 --extra-train-homes 4" ;;
+PRESET=${PRESET:-paper}  # the world preset the curve enlarges; its N-scan world is $W/$PRESET-N
+
+world_options() {  # world_options N: the make-world options of the $PRESET world enlarged to N training scans
+  case $PRESET-$1 in
+    paper-12 | small-3) echo "" ;;
+    paper-24) echo "--train-arrangements 2" ;;
+    paper-36) echo "--train-arrangements 2 --extra-train-homes 2" ;;
+    paper-48) echo "--train-arrangements 2 --extra-train-homes 4" ;;
+    small-6) echo "--extra-train-homes 1" ;;
+    small-9) echo "--extra-train-homes 2" ;;
+    *) echo "world_options: no $PRESET world of $1 training scans" >&2 && return 1 ;;
   esac
 }
 
 make_world() {  # make_world N [FROM]: the N-scan world in $W; FROM's scans are hard-linked in first (saves time only)
-  mkdir -p "$W/paper-$1"
-  [ -z "${2:-}" ] || cp -aln "$W/paper-$2"/Home_* "$W/paper-$1"/
-  # shellcheck disable=SC2046
-  avos make-world --preset paper --seed 0 $(world_options "$1") --out "$W/paper-$1" --workers 2
+  local options
+  options=$(world_options "$1")
+  mkdir -p "$W/$PRESET-$1"
+  [ -z "${2:-}" ] || cp -aln "$W/$PRESET-$2"/Home_* "$W/$PRESET-$1"/
+  # shellcheck disable=SC2086
+  avos make-world --preset "$PRESET" --seed 0 $options --out "$W/$PRESET-$1" --workers 2
   # a larger world's scans that this one does not hold are unlinked again
-  python - "$W/paper-$1" <<'PY'
+  python - "$W/$PRESET-$1" <<'PY'
 import json, shutil, sys
 from pathlib import Path
 world = Path(sys.argv[1])
@@ -66,11 +73,11 @@ cache() {
   [ "$kind" = gt ] || proposals=selective-search
   mkdir -p "stores/$kind-$n"
   if [ -n "$from" ]; then
-    for scan in "$W/paper-$n"/Home_*; do
+    for scan in "$W/$PRESET-$n"/Home_*; do
       [ -d "stores/$kind-$from/${scan##*/}" ] && cp -aln "stores/$kind-$from/${scan##*/}" "stores/$kind-$n/"
     done
   fi
-  avos cache-features --world "$W/paper-$n" --proposals $proposals --classifier classifier.pt \
+  avos cache-features --world "$W/$PRESET-$n" --proposals $proposals --classifier classifier.pt \
     --out "stores/$kind-$n" --workers 2
 }
 
@@ -115,9 +122,9 @@ tune_thresholds() {
 # training-scan success
 train_tasks() {
   local pp=$(((96 + $1 - 1) / $1))
-  stage "tasks-train-search-$1" avos make-tasks --world "$W/paper-$1" --split train --per-pair $pp --seed 1 \
+  stage "tasks-train-search-$1" avos make-tasks --world "$W/$PRESET-$1" --split train --per-pair $pp --seed 1 \
     --out "tasks/train-search-$1.csv"
-  stage "tasks-train-approach-$1" avos make-tasks --world "$W/paper-$1" --split train --kind approach \
+  stage "tasks-train-approach-$1" avos make-tasks --world "$W/$PRESET-$1" --split train --kind approach \
     --per-pair $pp --seed 1 --out "tasks/train-approach-$1.csv"
 }
 
