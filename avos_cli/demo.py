@@ -28,6 +28,7 @@ class Profile:
     """How big a demo is."""
 
     preset: str  # world preset
+    world_options: tuple[str, ...]  # extra make-world flags (the preset enlarged)
     classifier: tuple[str, ...]  # extra train-classifier flags
     configs: dict[str, str]  # training config per proposal type (gt, ss)
     steps: int  # training steps per agent (a bound in steps, never in time, keeps reruns identical)
@@ -42,13 +43,28 @@ class Profile:
 
 
 PROFILES = {
-    # PQN with the configs the paper-world comparison keeps by validation: GT agents configs/pqn-tuned.yaml (about
-    # 10 minutes an agent on one core), selective-search agents configs/pqn.yaml (about 5)
-    "full": Profile("small", (), {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"}, 2_000_000, (), 10, 10, 3, 1000, 250),
+    # The small world with one further training home of each difficulty (6 training scans: validation on the held-out
+    # scans chose them over 3 and 9, docs/results/demo.md); PQN with the configs the paper-world comparison keeps by
+    # validation: GT agents configs/pqn-tuned.yaml (about 10 minutes an agent on one core), selective-search agents
+    # configs/pqn.yaml (about 5); the planner's mass on 100 tasks keeps the demo within its hour
+    "full": Profile(
+        "small",
+        ("--extra-train-homes", "1"),
+        (),
+        {"gt": "pqn-tuned.yaml", "ss": "pqn.yaml"},
+        2_000_000,
+        (),
+        10,
+        10,
+        3,
+        1000,
+        100,
+    ),
     # PQN again: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand
     # steps
     "fast": Profile(
         "tiny",
+        (),
         ("--samples", "4000", "--epochs", "3", "--eval-images", "20"),
         {"gt": "pqn.yaml", "ss": "pqn.yaml"},
         40_000,
@@ -86,7 +102,8 @@ def demo_stages(
     ray = (["--executor", "ray"] + (["--ray-address", ray_address] if ray_address else [])) if executor == "ray" else []
     pool = ["--workers", str(workers), *ray]
     common = ["--seed", str(seed), "--repeats-random", str(profile.repeats), *pool]
-    make = ["make-world", "--preset", profile.preset, "--out", str(world), "--seed", str(seed)] + pool
+    make = ["make-world", "--preset", profile.preset, *profile.world_options, "--out", str(world), "--seed", str(seed)]
+    make += pool
     stages: list[tuple[str, list[str], Path | None]] = [] if given_world else [("world", make, None)]
     stages += [
         ("world-stats", ["world-stats", str(world), "--out", str(stats), "--seed", str(seed)], stats),

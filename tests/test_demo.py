@@ -108,7 +108,7 @@ def test_each_evaluation_reads_the_tunings_chained_after_its_baselines_threshold
 
 
 def test_the_planners_mass_is_chosen_on_the_first_of_the_thresholds_validation_tasks(tmp_path):
-    for fast, planner_tasks in ((True, 50), (False, 250)):
+    for fast, planner_tasks in ((True, 50), (False, 100)):
         args = {name: a for name, a, _ in demo_stages(tmp_path, fast, 0, 2)}
         tasks = {name: int(a[a.index("--tasks") + 1]) for name, a in args.items() if a[0] == "tune-threshold"}
         assert {n: t for n, t in tasks.items() if n.startswith("mass")} == {
@@ -116,3 +116,15 @@ def test_the_planners_mass_is_chosen_on_the_first_of_the_thresholds_validation_t
             "mass-search-ss": planner_tasks,
         }
         assert {t for n, t in tasks.items() if not n.startswith("mass")} == {50 if fast else 1000}
+
+
+def test_the_full_demos_world_adds_training_homes_and_keeps_the_small_presets_held_out_scans(tmp_path):
+    from avos.synthetic.world import resolve_preset, world_specs
+
+    make = {name: args for name, args, _ in demo_stages(tmp_path, False, 0, 2)}["world"]
+    homes = int(make[make.index("--extra-train-homes") + 1])
+    assert make[make.index("--preset") + 1] == "small" and homes >= 1
+    enlarged, small = (world_specs(resolve_preset("small", extra_train_homes=k), 0) for k in (homes, None))
+    assert len(enlarged["train"]) == 3 * (1 + homes)
+    # equal specs make equal bytes (test_same_seed_gives_byte_identical_scans)
+    assert {s: enlarged[s] for s in enlarged if s != "train"} == {s: small[s] for s in small if s != "train"}
