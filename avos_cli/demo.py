@@ -46,7 +46,8 @@ PROFILES = {
     # The small world with one further training home of each difficulty (6 training scans: validation on the held-out
     # scans chose them over 3 and 9, docs/results/demo.md); PQN with the configs the paper-world comparison keeps by
     # validation: GT agents configs/pqn-tuned.yaml (about 10 minutes an agent on one core), selective-search agents
-    # configs/pqn.yaml (about 5); the planner's mass on 100 tasks keeps the demo within its hour
+    # configs/pqn.yaml (about 5); the thresholds and margins on 600 validation tasks and the planner's mass on 100
+    # keep the demo within its hour (the agent's search margin took 5.6 minutes a store on 1,000)
     "full": Profile(
         "small",
         ("--extra-train-homes", "1"),
@@ -57,7 +58,7 @@ PROFILES = {
         10,
         10,
         3,
-        1000,
+        600,
         100,
     ),
     # PQN again: it updates from its first rollout on, where DRQN's success memory may never fill in a few thousand

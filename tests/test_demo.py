@@ -115,7 +115,7 @@ def test_the_planners_mass_is_chosen_on_the_first_of_the_thresholds_validation_t
             "mass-search-gt": planner_tasks,
             "mass-search-ss": planner_tasks,
         }
-        assert {t for n, t in tasks.items() if not n.startswith("mass")} == {50 if fast else 1000}
+        assert {t for n, t in tasks.items() if not n.startswith("mass")} == {50 if fast else 600}
 
 
 def test_the_full_demos_world_adds_training_homes_and_keeps_the_small_presets_held_out_scans(tmp_path):
