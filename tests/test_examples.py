@@ -56,7 +56,8 @@ def test_a_long_scripts_stage_runs_once_and_logs_its_minutes(tmp_path):
 
 
 STUB_AVOS = r"""#!/usr/bin/env bash
-# records each call; makes the files the scripts read back (a tuning's baselines.yaml and tasks.csv, task lists)
+# records each call; makes the files the scripts read back (a tuning's baselines.yaml, tasks.csv and tuning.json,
+# whose choice is $STUB_CHOSEN; task lists)
 echo "avos $*" >> "$STUB_LOG"
 out=""; prev=""
 for arg in "$@"; do [ "$prev" = --out ] && out=$arg; prev=$arg; done
@@ -64,14 +65,16 @@ case $1 in
   choose) echo "Chosen: $2 (stub)" >&2 ;;
   make-world) mkdir -p "$out" && echo '{"train": [], "test": []}' > "$out/splits.json" ;;
   make-tasks) mkdir -p "$(dirname "$out")" && touch "$out" ;;
-  tune-threshold) mkdir -p "$out" && touch "$out/baselines.yaml" "$out/tasks.csv" ;;
+  tune-threshold) mkdir -p "$out" && touch "$out/baselines.yaml" "$out/tasks.csv" &&
+    echo "{\"chosen\": ${STUB_CHOSEN:-0}}" > "$out/tuning.json" ;;
   *) [ -z "$out" ] || mkdir -p "$out" ;;
 esac
 """
 
 
-def run_with_stub_avos(script: str, tmp_path: Path) -> list[str]:
-    """The avos commands SCRIPT runs, in order, with a stub avos that only records them."""
+def run_with_stub_avos(script: str, tmp_path: Path, chosen: float = 0.0, folders: tuple[str, ...] = ()) -> list[str]:
+    """The avos commands SCRIPT runs, in order, with a stub avos that only records them (every tuning choosing
+    ``chosen``), in a folder that holds ``folders``."""
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "avos").write_text(STUB_AVOS)
@@ -79,8 +82,11 @@ def run_with_stub_avos(script: str, tmp_path: Path) -> list[str]:
     (bin_dir / "python").symlink_to(sys.executable)
     log = tmp_path / "calls.log"
     env = {**os.environ, "PATH": f"{bin_dir}:{os.environ['PATH']}", "STUB_LOG": str(log), "CONFIGS": "configs"}
+    env["STUB_CHOSEN"] = str(chosen)
     work = tmp_path / "work"
     work.mkdir()
+    for folder in folders:
+        (work / folder).mkdir(parents=True)
     result = subprocess.run(
         ["bash", str(ROOT / "examples" / script)], cwd=work, env=env, capture_output=True, text=True, timeout=120
     )
@@ -93,13 +99,45 @@ def run_with_stub_avos(script: str, tmp_path: Path) -> list[str]:
 )
 def test_a_curve_script_records_its_choice_and_tunes_a_store_before_any_test_task(script, tmp_path):
     calls = run_with_stub_avos(script, tmp_path)
-    on_test = [i for i, call in enumerate(calls) if re.search(r"--tasks tasks/(search|approach)\.csv", call)]
+    on_test = on_test_tasks(calls)
     choices = [i for i, call in enumerate(calls) if call.startswith("avos choose")]
     assert on_test and choices
     assert max(choices) < min(on_test)
-    # every test evaluation reads settings tuned earlier, on the validation tasks of the store it runs on
+    assert_tuned_on_their_store(calls, on_test)
+
+
+def assert_tuned_on_their_store(calls: list[str], on_test: list[int]) -> None:
+    """Every test evaluation (a call index in ``on_test``) reads settings tuned earlier, on the validation tasks of
+    the store it runs on."""
     for i in on_test:
         store = re.search(r"--store (\S+)", calls[i]).group(1)
         settings = re.search(r"--baselines-config (\S+)/baselines\.yaml", calls[i]).group(1)
         tuned = [c for c in calls[:i] if c.startswith("avos tune-threshold") and f"--out {settings} " in c + " "]
         assert tuned and f"--store {store} " in tuned[-1]
+
+
+def on_test_tasks(calls: list[str]) -> list[int]:
+    return [i for i, call in enumerate(calls) if re.search(r"--tasks tasks/(search|approach)\.csv", call)]
+
+
+DEMO_FOLDERS = ("runs/gt", "runs/ss", "thresholds/ours-termination-gt", "thresholds/ours-termination-ss")
+
+
+@pytest.mark.parametrize("chosen, tested", [(-2.5, False), (-40.0, True)])
+def test_the_demos_margin_round_runs_test_tasks_only_for_a_new_candidate_validation_chose(chosen, tested, tmp_path):
+    calls = run_with_stub_avos("demo-margins.sh", tmp_path, chosen, DEMO_FOLDERS)
+    tunings = [c for c in calls if c.startswith("avos tune-threshold")]
+    assert len(tunings) == 2 and all("--thresholds=-80,-60,-40,-30,-20," in c for c in tunings)
+    on_test = on_test_tasks(calls)
+    assert len(on_test) == (2 if tested else 0)
+    assert_tuned_on_their_store(calls, on_test)
+
+
+def test_the_demos_seed_round_tests_every_seed_with_settings_tuned_after_training(tmp_path):
+    calls = run_with_stub_avos("demo-seeds.sh", tmp_path, folders=DEMO_FOLDERS)
+    trained = [i for i, call in enumerate(calls) if call.startswith("avos train --resume")]
+    on_test = on_test_tasks(calls)
+    assert len(trained) == 2 and len(on_test) == 4
+    assert max(trained) < min(on_test)
+    assert all("ours:runs-seeds/" in calls[i] and "/seed_*" in calls[i] for i in on_test)
+    assert_tuned_on_their_store(calls, on_test)
