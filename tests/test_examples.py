@@ -95,7 +95,8 @@ def run_with_stub_avos(script: str, tmp_path: Path, chosen: float = 0.0, folders
 
 
 @pytest.mark.parametrize(
-    "script", ["ablation-wrong-declarations.sh", "scaling-selective-search.sh", "scaling-gt-budget.sh"]
+    "script",
+    ["ablation-wrong-declarations.sh", "scaling-selective-search.sh", "scaling-gt-budget.sh", "demo-gt-budget.sh"],
 )
 def test_a_curve_script_records_its_choice_and_tunes_a_store_before_any_test_task(script, tmp_path):
     calls = run_with_stub_avos(script, tmp_path)
